@@ -1,0 +1,10 @@
+# State of the trajectory planner for one plan.
+string STATE_PLANNING="planning"
+string STATE_READY="ready"
+string STATE_FAILED="failed"
+std_msgs/Header header
+string plan_id
+string state
+string message
+string backend          # "bspline" or "bilevel"
+float64 solve_time      # s (wall clock)
