@@ -1,0 +1,157 @@
+"""`cinecopter graph up|down|status`: the node graph without a launch system.
+
+Each node runs as its own process (own session, so that a terminal's Ctrl-C does not reach it), with its parameter
+file from config/, its log and its PID file in the run directory. `status` trusts a PID file only while the process
+with that PID is alive and still runs the node's module, so a recycled PID is never mistaken for a node.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from cinecopter_ros.paths import config_dir, run_dir
+
+
+@dataclass
+class NodeSpec:
+    name: str
+    module: str
+    params: str  # parameter file name in config/
+    extra_args: tuple[str, ...] = ()
+
+
+def load_graph(path: Path | None = None) -> list[NodeSpec]:
+    doc = yaml.safe_load((path or config_dir() / "graph.yaml").read_text())
+    return [NodeSpec(n["name"], n["module"], n["params"], tuple(n.get("args", ()))) for n in doc["nodes"]]
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def node_pid(rundir: Path, spec: NodeSpec) -> int | None:
+    """PID of the running node, or None when it is not running."""
+    pid_file = rundir / f"{spec.name}.pid"
+    try:
+        pid = int(pid_file.read_text().strip())
+    except (OSError, ValueError):
+        return None
+    return pid if spec.module in _cmdline(pid) else None
+
+
+def start_node(rundir: Path, spec: NodeSpec, env: dict | None = None, extra_ros_args: list[str] | None = None) -> int:
+    """Start one node process; return its PID (an already running node is left alone)."""
+    pid = node_pid(rundir, spec)
+    if pid is not None:
+        return pid
+    rundir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", spec.module, *spec.extra_args, "--ros-args", "-r", f"__node:={spec.name}",
+           "--params-file", str(config_dir() / spec.params), *(extra_ros_args or [])]
+    node_env = dict(os.environ if env is None else env)
+    node_env.setdefault("CINECOPTER_RUN_DIR", str(rundir))
+    node_env["PYTHONUNBUFFERED"] = "1"
+    with open(rundir / f"{spec.name}.log", "ab") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                env=node_env, start_new_session=True, cwd=rundir)
+    (rundir / f"{spec.name}.pid").write_text(f"{proc.pid}\n")
+    return proc.pid
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A zombie child of ours is dead for our purposes.
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+        return state != "Z"
+    except OSError:
+        return False
+
+
+def stop_node(rundir: Path, spec: NodeSpec, timeout: float = 10.0) -> bool:
+    """SIGTERM the node (its whole process group), SIGKILL after ``timeout``; True if it was running."""
+    pid = node_pid(rundir, spec)
+    (rundir / f"{spec.name}.pid").unlink(missing_ok=True)
+    if pid is None:
+        return False
+    for sig, wait in ((signal.SIGTERM, timeout), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(pid, sig)
+        except ProcessLookupError:
+            return True
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline:
+            try:
+                os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                pass
+            if not _alive(pid):
+                return True
+            time.sleep(0.05)
+    return True
+
+
+def up(specs: list[NodeSpec], rundir: Path) -> dict[str, int]:
+    return {spec.name: start_node(rundir, spec) for spec in specs}
+
+
+def down(specs: list[NodeSpec], rundir: Path) -> dict[str, bool]:
+    return {spec.name: stop_node(rundir, spec) for spec in reversed(specs)}
+
+
+def status(specs: list[NodeSpec], rundir: Path) -> dict[str, int | None]:
+    return {spec.name: node_pid(rundir, spec) for spec in specs}
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("graph", help="start, stop or inspect the node graph (one process per node)")
+    p.add_argument("action", choices=["up", "down", "status"])
+    p.add_argument("--run-dir", type=Path, default=None, help="PID files and logs (default: $CINECOPTER_RUN_DIR or ./runs/graph)")
+    p.add_argument("--graph", type=Path, default=None, help="graph file (default: config/graph.yaml)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    rundir = (args.run_dir or run_dir()).resolve()
+    specs = load_graph(args.graph)
+    if args.action == "up":
+        result = up(specs, rundir)
+        time.sleep(0.5)
+        dead = [name for name, pid in status(specs, rundir).items() if pid is None or not _alive(pid)]
+        for name in dead:
+            print(f"{name}: exited at start, see {rundir / (name + '.log')}", file=sys.stderr)
+        report = {name: {"pid": pid, "alive": name not in dead} for name, pid in result.items()}
+        code = 1 if dead else 0
+    elif args.action == "down":
+        stopped = down(specs, rundir)
+        report = {name: {"stopped": was} for name, was in stopped.items()}
+        code = 0
+    else:
+        now = status(specs, rundir)
+        report = {name: {"pid": pid, "alive": pid is not None and _alive(pid)} for name, pid in now.items()}
+        code = 0
+    if args.json:
+        print(json.dumps({"run_dir": str(rundir), "nodes": report}))
+    else:
+        for name, info in report.items():
+            if "stopped" in info:
+                print(f"{name}: {'stopped' if info['stopped'] else 'was not running'}")
+            else:
+                print(f"{name}: {'alive, pid ' + str(info['pid']) if info['alive'] else 'not running'}")
+    return code

@@ -1,0 +1,45 @@
+"""A short-lived rclpy node for the ground-station commands; exit code 5 when the graph cannot be reached."""
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+
+EXIT_OK, EXIT_INVALID, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_MISSION, EXIT_UNREACHABLE = 0, 1, 2, 3, 4, 5
+
+
+class Unreachable(RuntimeError):
+    """The service, action or topic the command needs is not on the graph."""
+
+
+@contextlib.contextmanager
+def client_node(name: str = "cinecopter_cli"):
+    rclpy.init(args=[])
+    node = Node(name, start_parameter_services=False)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def call_service(node: Node, srv_type, name: str, request, timeout: float = 10.0):
+    """Call a service and wait for the answer; Unreachable when no server answers within ``timeout``."""
+    client = node.create_client(srv_type, name)
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise Unreachable(f"service {name} is not available (is the flight-plan server running? `cinecopter graph up`)")
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        rclpy.spin_once(node, timeout_sec=0.1)
+        if time.monotonic() > deadline:
+            raise Unreachable(f"service {name} did not answer within {timeout:.0f} s")
+    return future.result()
+
+
+def fail(message: str, code: int) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return code

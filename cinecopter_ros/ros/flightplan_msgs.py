@@ -1,0 +1,72 @@
+"""Flight plans as cinecopter_msgs/FlightPlan messages and markers: degrees in files, radians on topics."""
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Point
+
+from cinecopter_msgs.msg import CameraBehaviour, CameraState, FlightPlan, Segment, Waypoint
+from cinecopter_ros.flightplan import model
+from cinecopter_ros.ros.markers import plan_markers
+
+
+def _point(p) -> Point:
+    return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+
+
+def behaviour_to_msg(axis: str, b) -> CameraBehaviour:
+    """One axis' behaviour; angles converted to radians, zoom values left as magnifications."""
+    scale = 1.0 if axis == "zoom" else math.pi / 180.0
+    msg = CameraBehaviour(kind=CameraBehaviour.KIND_NONE)
+    if b is None:
+        return msg
+    if isinstance(b, model.Constant):
+        msg.kind, msg.value = CameraBehaviour.KIND_CONSTANT, float(b.value) * scale
+    elif isinstance(b, model.Ramp):
+        msg.kind, msg.value = CameraBehaviour.KIND_RAMP, float(b.target) * scale
+        msg.rate = 0.0 if b.rate is None else float(b.rate) * scale
+    elif isinstance(b, model.Tangent):
+        msg.kind, msg.offset = CameraBehaviour.KIND_TANGENT, b.effective_offset * scale
+    elif isinstance(b, model.Poi):
+        msg.kind, msg.point, msg.offset = CameraBehaviour.KIND_POI, _point(b.point), b.effective_offset * scale
+    elif isinstance(b, model.Vertigo):
+        msg.kind, msg.point = CameraBehaviour.KIND_VERTIGO, _point(b.point)
+    elif isinstance(b, model.Plane):
+        msg.kind, msg.max_roll, msg.gain = CameraBehaviour.KIND_PLANE, math.radians(float(b.max_roll)), float(b.gain)
+    elif isinstance(b, model.Smooth):
+        msg.kind = CameraBehaviour.KIND_SMOOTH
+    return msg
+
+
+def plan_to_msg(result, plan_id: str, text: str) -> FlightPlan:
+    """The accepted plan with its preprocessed values (``result`` of flightplan validation: plan + prepared)."""
+    plan, prepared = result.plan, result.prepared
+    msg = FlightPlan(plan_id=plan_id, name=plan.name, frame=plan.effective_frame, plan_text=text)
+    msg.header.frame_id = plan.effective_frame
+    msg.drone = getattr(result, "drone", None) or plan.drone or ""
+    msg.max_acceleration = float(prepared.limits.max_acceleration)
+    msg.max_jerk = float(prepared.limits.max_jerk)
+    msg.max_snap = float(prepared.limits.max_snap)
+    start = plan.effective_start_camera()
+    msg.start_camera = CameraState(yaw=math.radians(start.effective("yaw")), pitch=math.radians(start.effective("pitch")),
+                                   roll=math.radians(start.effective("roll")), zoom=start.effective("zoom"))
+    for w, pw in zip(plan.waypoints, prepared.waypoints):
+        msg.waypoints.append(Waypoint(position=_point(w.position), type=w.type, prepared_type=pw.type,
+                                      radius=float(w.radius or 0.0), prepared_radius=float(pw.radius)))
+    for w, leg in zip(plan.waypoints[1:], prepared.legs):
+        seg = w.segment
+        camera = seg.camera or model.CameraSpec()
+        msg.segments.append(Segment(
+            speed=float(seg.speed or 0.0), prepared_speed=float(leg.speed),
+            corridor_radius=float(seg.corridor_radius or 0.0), is_hold=seg.is_hold,
+            hold=float(seg.hold or 0.0), prepared_hold=float(leg.hold),
+            yaw=behaviour_to_msg("yaw", camera.yaw), pitch=behaviour_to_msg("pitch", camera.pitch),
+            roll=behaviour_to_msg("roll", camera.roll), zoom=behaviour_to_msg("zoom", camera.zoom)))
+    msg.warnings = list(result.warnings)
+    return msg
+
+
+def plan_to_markers(result, stamp=None):
+    prepared = result.prepared
+    return plan_markers(prepared.positions, [w.type for w in prepared.waypoints], [w.radius for w in prepared.waypoints],
+                        [leg.corridor_radius for leg in prepared.legs], stamp=stamp)

@@ -1,0 +1,161 @@
+"""Shared test fixtures: an isolated ROS 2 graph per test module (own ROS_DOMAIN_ID, localhost-only discovery)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+
+# Localhost-only discovery for everything this test run starts, including rclpy clients in this process.
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
+
+_domain_counter = [0]
+
+
+def fresh_domain_id() -> int:
+    """A ROS_DOMAIN_ID no other test module of this run uses (and unlikely to collide with another run)."""
+    _domain_counter[0] += 1
+    return 1 + (os.getpid() * 7 + _domain_counter[0]) % 100
+
+
+@pytest.fixture(scope="module")
+def ros_domain():
+    """Isolate this module's graph: set ROS_DOMAIN_ID for this process and the children it starts."""
+    previous = os.environ.get("ROS_DOMAIN_ID")
+    domain = fresh_domain_id()
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    yield domain
+    if previous is None:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+    else:
+        os.environ["ROS_DOMAIN_ID"] = previous
+
+
+class NodeProcess:
+    """A node started as its own process (python -m MODULE --ros-args ...), logs kept for failure messages."""
+
+    def __init__(self, module: str, ros_args: list[str], log_path: Path, env: dict | None = None):
+        self.module, self.ros_args, self.log_path = module, ros_args, log_path
+        self.env = dict(os.environ if env is None else env)
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> "NodeProcess":
+        self.log = open(self.log_path, "ab")
+        self.proc = subprocess.Popen([PYTHON, "-m", self.module, "--ros-args", *self.ros_args],
+                                     stdout=self.log, stderr=subprocess.STDOUT, env=self.env, cwd=ROOT)
+        return self
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def kill(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+
+    def stop(self, timeout: float = 10.0) -> int | None:
+        if self.proc is None:
+            return None
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self.log.close()
+        return self.proc.returncode
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+
+@pytest.fixture
+def start_node(tmp_path):
+    """Factory: start_node(module, *ros_args) -> NodeProcess; every node is stopped at the end of the test."""
+    started: list[NodeProcess] = []
+
+    def factory(module: str, *ros_args: str, env: dict | None = None) -> NodeProcess:
+        proc = NodeProcess(module, list(ros_args), tmp_path / f"{module.rsplit('.', 1)[-1]}-{len(started)}.log", env)
+        started.append(proc.start())
+        return proc
+
+    yield factory
+    for proc in started:
+        proc.stop()
+
+
+def wait_until(predicate, timeout: float = 20.0, period: float = 0.05):
+    """Poll ``predicate`` until it returns a truthy value (returned) or ``timeout`` seconds pass (None)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    return None
+
+
+class RosClient:
+    """An rclpy node in the test process, in its own context, with blocking helpers."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = rclpy.create_node("test_client", context=self.context, start_parameter_services=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def call(self, srv_type, name: str, request, timeout: float = 20.0):
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f"service {name} not available within {timeout} s")
+            future = client.call_async(request)
+            self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+            if not future.done():
+                raise TimeoutError(f"service {name} did not answer within {timeout} s")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def collect(self, msg_type, topic: str, qos, until, timeout: float = 20.0) -> list:
+        """Subscribe and spin until ``until(messages)`` is true or ``timeout``; return the messages."""
+        received: list = []
+        sub = self.node.create_subscription(msg_type, topic, received.append, qos)
+        try:
+            deadline = time.monotonic() + timeout
+            while not until(received) and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.05)
+        finally:
+            self.node.destroy_subscription(sub)
+        return received
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros_client(ros_domain):
+    client = RosClient()
+    yield client
+    client.close()
