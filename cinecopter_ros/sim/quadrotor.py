@@ -1,0 +1,218 @@
+"""Nonlinear quadrotor model of thesis ch. 2 (equivalent rigid body S_D, §2.5, with the App. B propeller torques).
+
+State vector x (21,), ROS frames (world ENU, body FLU):
+    x[0:3]  position of G, ENU [m]             x[3:6]   velocity of G, ENU [m/s]
+    x[6:10] unit quaternion (w, x, y, z), body FLU -> ENU (Hamilton, thesis (2.24)-(2.28))
+    x[10:13] body rates Omega = (p, q, r), FLU [rad/s]
+    x[13:17] rotor speeds omega_i >= 0 [rad/s]  x[17:21] rotor accelerations d omega_i / dt
+Input: rotor speed references omega_ref,i (saturated to [omega_min, omega_max]); wind velocity (ENU) enters the
+drag through the air-relative velocity v - v_wind (notes §1.7).
+
+Equations (notes §1.9, signs fixed there), in FLU:
+    m dv/dt   = -m g e_z + R (sum_i k_T w_i^2 n_i - C_t R^T (v - v_wind))              (2.74), (2.79)
+    J dOm/dt  = -Om x J Om + sum_i [ GP_i x k_T w_i^2 n_i - k_Q w_i^2 z_Pi               thrust, drag (2.48)
+                                     - J_p dw_i/dt z_Pi                                  reaction (2.44b)
+                                     - J_p w_i Om x z_Pi ]  - C_r Om                      gyroscopic (2.44c)
+    dq/dt     = 1/2 q (x) (0, Om)                                                       (2.27)
+    d2w/dt2   = varpi^2 (w_ref - w) - 2 xi varpi dw/dt                                   (2.92)
+with n_i = +-z_Pi the lifting direction (signed a_i of (2.96)).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cinecopter_ros.sim.integrator import rk4_step, substeps_for
+from cinecopter_ros.sim.params import G, QuadrotorParams
+
+STATE_SIZE = 21
+I_POS, I_VEL, I_QUAT, I_RATE, I_W, I_WDOT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17), slice(17, 21)
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulated state left its physical envelope (non-finite, or magnitude checks failed)."""
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """Rotation matrix (2.24) of a unit quaternion (w, x, y, z); maps body components to world components."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (w * y + x * z)],
+        [2 * (w * z + x * y), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (w * x + y * z), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat(R) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
+
+
+@dataclass
+class QuadState:
+    """Read-only view of a state vector with the quantities odometry and the camera need (ENU / FLU)."""
+
+    x: np.ndarray
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.x[I_POS]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.x[I_VEL]
+
+    @property
+    def quaternion_wxyz(self) -> np.ndarray:
+        return self.x[I_QUAT]
+
+    @property
+    def quaternion_xyzw(self) -> np.ndarray:
+        """Body FLU -> ENU attitude in ROS order (geometry_msgs/Quaternion)."""
+        w, x, y, z = self.x[I_QUAT]
+        return np.array([x, y, z, w])
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quat_to_matrix(self.x[I_QUAT])
+
+    @property
+    def body_rates(self) -> np.ndarray:
+        return self.x[I_RATE]
+
+    @property
+    def rotor_speeds(self) -> np.ndarray:
+        return self.x[I_W]
+
+    @property
+    def velocity_body(self) -> np.ndarray:
+        """Velocity in body FLU components (nav_msgs/Odometry twist is in the child frame)."""
+        return self.rotation.T @ self.x[I_VEL]
+
+
+def hover_state_at(position, yaw: float, params: QuadrotorParams) -> np.ndarray:
+    """State vector hovering at `position` (ENU, m) with heading `yaw` (ENU yaw, rad), rotors at hover speed."""
+    p = np.asarray(position, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)) or not np.isfinite(yaw):
+        raise ValueError(f"hover_state_at: position must be 3 finite numbers and yaw finite, got {position!r}, {yaw!r}")
+    x = np.zeros(STATE_SIZE)
+    x[I_POS] = p
+    x[I_QUAT] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    x[I_W] = params.hover_speed()
+    return x
+
+
+class Quadrotor:
+    """The nonlinear model: `derivative(x, omega_ref, wind)` and fixed-step RK4 `step(x, omega_ref, dt, wind)`."""
+
+    # divergence envelope: far beyond anything a camera drone flies, so crossing it means a numerical/control failure
+    MAX_POSITION = 1.0e4  # m
+    MAX_SPEED = 100.0  # m/s
+    MAX_RATE = 60.0  # rad/s (~3400 deg/s)
+
+    def __init__(self, params: QuadrotorParams, min_rate_hz: float = 200.0, gyroscopic: bool = True,
+                 reaction: bool = True):
+        self.params = params
+        self.min_rate_hz = float(min_rate_hz)
+        if self.min_rate_hz < 200.0:
+            raise ValueError("Quadrotor: integration rate must be >= 200 Hz")
+        p = params
+        self._m = p.mass
+        self._J = np.asarray(p.inertia, dtype=float)
+        self._Jinv = 1.0 / self._J
+        # omega^2 -> body force / torque (thrust + drag torque, (2.48)), precomputed once
+        f = p.k_thrust * p.thrust_axes  # (4, 3)
+        self._F = f.T.copy()  # (3, 4)
+        self._T = (np.cross(p.positions, f) - p.k_torque * p.spin_axes).T.copy()  # (3, 4)
+        self._Zr = (p.rotor_inertia * p.spin_axes.T).copy() if reaction else np.zeros((3, 4))  # J_p z_Pi
+        self._Zg = (p.rotor_inertia * p.spin_axes.T).copy() if gyroscopic else np.zeros((3, 4))
+        self._Ct = np.asarray(p.drag_translational, dtype=float)
+        self._Cr = np.asarray(p.drag_rotational, dtype=float)
+        self._wn2 = p.motor_natural_frequency**2
+        self._2zwn = 2.0 * p.motor_damping * p.motor_natural_frequency
+        self._g = np.array([0.0, 0.0, -G])
+
+    def saturate(self, omega_ref) -> np.ndarray:
+        """ESC input saturation: references clipped to [omega_min, omega_max]; NaN is refused."""
+        w = np.asarray(omega_ref, dtype=float)
+        if w.shape != (4,) or not np.all(np.isfinite(w)):
+            raise ValueError(f"rotor command must be 4 finite rotor speeds (rad/s), got {omega_ref!r}")
+        return np.clip(w, self.params.omega_min, self.params.omega_max)
+
+    def derivative(self, x: np.ndarray, omega_ref: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        R = np.array([
+            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qw * qy + qx * qz)],
+            [2 * (qw * qz + qx * qy), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
+            [2 * (qx * qz - qw * qy), 2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)],
+        ])
+        v = x[3:6]
+        om = x[10:13]
+        w = x[13:17]
+        wd = x[17:21]
+        w2 = w * w
+        v_air_b = (v - wind) @ R  # R^T (v - v_wind)
+        force_b = self._F @ w2 - self._Ct * v_air_b
+        acc = self._g + (R @ force_b) / self._m
+        h_rotor = self._Zg @ w  # sum J_p w_i z_Pi (rotor angular momentum, body)
+        Jom = self._J * om
+        torque = self._T @ w2 - self._Zr @ wd - np.cross(om, Jom + h_rotor) - self._Cr * om
+        omd = torque * self._Jinv
+        p_, q_, r_ = om
+        qd = 0.5 * np.array([
+            -qx * p_ - qy * q_ - qz * r_,
+            qw * p_ - qz * q_ + qy * r_,
+            qz * p_ + qw * q_ - qx * r_,
+            -qy * p_ + qx * q_ + qw * r_,
+        ])
+        wdd = self._wn2 * (omega_ref - w) - self._2zwn * wd
+        return np.concatenate((v, acc, qd, omd, wd, wdd))
+
+    def step(self, x: np.ndarray, omega_ref, dt: float, wind=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Advance by dt (split into RK4 substeps of at most 1/min_rate_hz) with a held rotor command and wind.
+
+        Returns the new state vector; raises SimulationDiverged when the state leaves the envelope.
+        """
+        u = self.saturate(omega_ref)
+        wv = np.asarray(wind, dtype=float)
+        if wv.shape != (3,) or not np.all(np.isfinite(wv)):
+            raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind!r}")
+        n = substeps_for(dt, self.min_rate_hz)
+        h = dt / n
+        for _ in range(n):
+            x = rk4_step(self.derivative, x, h, u, wv)
+            x = self._project(x)
+        self.check(x)
+        return x
+
+    def _project(self, x: np.ndarray) -> np.ndarray:
+        # Remark 5: keep |q| = 1 (and q0 >= 0 against unwinding); motors cannot exceed their speed range.
+        q = x[6:10]
+        nq = np.sqrt(q @ q)
+        if nq > 0:
+            x[6:10] = q / nq if q[0] >= 0 else -q / nq
+        w = x[13:17]
+        lo, hi = w < 0.0, w > self.params.omega_max
+        if lo.any() or hi.any():
+            x[13:17] = np.clip(w, 0.0, self.params.omega_max)
+            x[17:21][lo | hi] = 0.0
+        return x
+
+    def check(self, x: np.ndarray) -> None:
+        """Divergence detection on state magnitudes (clear error instead of silent NaN)."""
+        if not np.all(np.isfinite(x)):
+            raise SimulationDiverged(f"simulation diverged: non-finite state {x.tolist()}")
+        pn = float(np.sqrt(x[0:3] @ x[0:3]))
+        vn = float(np.sqrt(x[3:6] @ x[3:6]))
+        rn = float(np.sqrt(x[10:13] @ x[10:13]))
+        if pn > self.MAX_POSITION:
+            raise SimulationDiverged(f"simulation diverged: |position| = {pn:.1f} m > {self.MAX_POSITION} m")
+        if vn > self.MAX_SPEED:
+            raise SimulationDiverged(f"simulation diverged: |velocity| = {vn:.1f} m/s > {self.MAX_SPEED} m/s")
+        if rn > self.MAX_RATE:
+            raise SimulationDiverged(f"simulation diverged: |body rate| = {rn:.1f} rad/s > {self.MAX_RATE} rad/s")
