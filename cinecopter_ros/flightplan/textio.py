@@ -1,0 +1,129 @@
+"""Reading and writing flight-plan text (YAML or JSON, one structure), with duplicate-key detection and a size cap.
+
+PyYAML and ``json`` silently keep the last of two equal keys; here every mapping is built as a :class:`KeyedDict`
+that remembers its duplicated keys, so validation can report them at their place (``waypoint 2: segment.speed:
+duplicate key``). Parsing never raises: problems come back as messages.
+"""
+from __future__ import annotations
+
+import json
+from typing import Any, Optional, Union
+
+import yaml
+
+#: Largest accepted plan text (bytes, UTF-8): 1 MiB (contract §1).
+MAX_PLAN_BYTES = 1024 * 1024
+
+
+class KeyedDict(dict):
+    """A dict that also lists the keys that appeared more than once in the source mapping."""
+
+    duplicate_keys: tuple = ()
+
+
+class _DuplicateKeyLoader(yaml.SafeLoader):
+    """Safe YAML loader whose mappings are :class:`KeyedDict` with their duplicate keys recorded."""
+
+
+def _construct_mapping(loader: _DuplicateKeyLoader, node: yaml.MappingNode) -> KeyedDict:
+    # Duplicates are counted on the explicit keys, before merge keys (<<) are flattened: an override through a
+    # merge is legitimate YAML, a repeated explicit key is not.
+    seen: set = set()
+    dups: list = []
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            if key in seen and key not in dups:
+                dups.append(key)
+            seen.add(key)
+        except TypeError:  # unhashable key: the constructor below reports it
+            pass
+    loader.flatten_mapping(node)
+    result = KeyedDict(loader.construct_pairs(node, deep=True))
+    result.duplicate_keys = tuple(dups)
+    return result
+
+
+_DuplicateKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _json_pairs(pairs: list) -> KeyedDict:
+    result = KeyedDict()
+    dups: list = []
+    for key, value in pairs:
+        if key in result and key not in dups:
+            dups.append(key)
+        result[key] = value
+    result.duplicate_keys = tuple(dups)
+    return result
+
+
+def _looks_like_json(text: str) -> bool:
+    stripped = text.lstrip()
+    return stripped.startswith("{") or stripped.startswith("[")
+
+
+def parse_text(text: Union[str, bytes]) -> tuple[Optional[Any], list[str]]:
+    """Parse plan text into plain data (mappings are :class:`KeyedDict`). Returns (data or None, errors).
+
+    JSON is tried first when the text starts with ``{`` or ``[``; YAML otherwise (and as a fallback, since YAML flow
+    style also starts with ``{``). Texts over :data:`MAX_PLAN_BYTES` are refused before parsing.
+    """
+    if isinstance(text, (bytes, bytearray)):
+        size = len(text)
+        if size > MAX_PLAN_BYTES:
+            return None, [f"plan: file is {size} bytes, over the 1 MiB limit ({MAX_PLAN_BYTES} bytes)"]
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            return None, [f"plan: not UTF-8 text ({exc})"]
+    if not isinstance(text, str):
+        return None, [f"plan: expected text, got {type(text).__name__}"]
+    size = len(text.encode("utf-8", errors="surrogatepass"))
+    if size > MAX_PLAN_BYTES:
+        return None, [f"plan: file is {size} bytes, over the 1 MiB limit ({MAX_PLAN_BYTES} bytes)"]
+    if not text.strip():
+        return None, ["plan: empty document"]
+    json_error = None
+    if _looks_like_json(text):
+        try:
+            return json.loads(text, object_pairs_hook=_json_pairs), []
+        except RecursionError:
+            return None, ["plan: malformed JSON: nesting too deep"]
+        except ValueError as exc:
+            json_error = f"plan: malformed JSON: {exc}"
+    try:
+        docs = list(yaml.load_all(text, Loader=_DuplicateKeyLoader))
+    except RecursionError:
+        return None, ["plan: malformed YAML: nesting too deep"]
+    except yaml.YAMLError as exc:
+        return None, [json_error or f"plan: malformed YAML: {' '.join(str(exc).split())}"]
+    except Exception as exc:  # noqa: BLE001 - e.g. unhashable keys raise TypeError inside PyYAML
+        return None, [json_error or f"plan: malformed YAML: {type(exc).__name__}: {exc}"]
+    if len(docs) != 1:
+        return None, [json_error or f"plan: expected one YAML document, found {len(docs)}"]
+    return docs[0], []
+
+
+class _PlanDumper(yaml.SafeDumper):
+    """Block style for mappings, flow style for the short number lists (positions, points)."""
+
+
+def _represent_list(dumper: yaml.SafeDumper, data: list):
+    flow = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+_PlanDumper.add_representer(list, _represent_list)
+_PlanDumper.add_representer(KeyedDict, yaml.SafeDumper.represent_dict)
+
+
+def dump_text(data: Any, fmt: str = "yaml") -> str:
+    """Serialise plain plan data as ``yaml`` or ``json`` (keys in the given order)."""
+    if fmt == "json":
+        return json.dumps(data, indent=2, allow_nan=False) + "\n"
+    if fmt == "yaml":
+        return yaml.dump(data, Dumper=_PlanDumper, sort_keys=False, allow_unicode=True, default_flow_style=False)
+    raise ValueError(f"unknown format {fmt!r} (yaml or json)")
