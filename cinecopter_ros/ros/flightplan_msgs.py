@@ -70,3 +70,19 @@ def plan_to_markers(result, stamp=None):
     prepared = result.prepared
     return plan_markers(prepared.positions, [w.type for w in prepared.waypoints], [w.radius for w in prepared.waypoints],
                         [leg.corridor_radius for leg in prepared.legs], stamp=stamp)
+
+
+def prepared_from_msg(msg: FlightPlan):
+    """The planner input from the preprocessed values the server latched (what is planned is what was published)."""
+    import numpy as np
+
+    from cinecopter_ros.flightplan.prepared import Limits, PreparedLeg, PreparedPlan, PreparedWaypoint
+
+    if len(msg.segments) != len(msg.waypoints) - 1 or len(msg.waypoints) < 2:
+        raise ValueError(f"plan {msg.plan_id}: {len(msg.waypoints)} waypoints and {len(msg.segments)} segments")
+    waypoints = [PreparedWaypoint(np.array([w.position.x, w.position.y, w.position.z]), w.prepared_type or w.type,
+                                  float(w.prepared_radius), i) for i, w in enumerate(msg.waypoints)]
+    legs = [PreparedLeg(float(s.prepared_speed), float(s.corridor_radius), float(s.prepared_hold), i + 1)
+            for i, s in enumerate(msg.segments)]
+    limits = Limits(float(msg.max_acceleration), float(msg.max_jerk), float(msg.max_snap))
+    return PreparedPlan(waypoints, legs, limits, list(msg.warnings))

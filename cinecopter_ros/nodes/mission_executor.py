@@ -1,0 +1,212 @@
+"""Mission executor node: the /mission/execute action; streams the latched trajectory at 100 Hz of graph time.
+
+It latches every /trajectory/active it sees (by plan id), so killing the planner mid-mission changes nothing. A goal
+flies the trajectory of its plan (empty: the active plan, whose status must be `ready`), after a rest-to-rest leg to
+waypoint 0 when the drone is more than 0.5 m away. Cancel brakes to hover on a smooth stop trajectory. Outside a
+mission it keeps streaming the last hold reference, so the drone stays where the mission left it.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+
+import numpy as np
+from geometry_msgs.msg import Transform, Twist
+from nav_msgs.msg import Odometry
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from cinecopter_msgs.action import ExecuteMission
+from cinecopter_msgs.msg import FlatSetpoint, FlightPlan, PlanningStatus
+from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
+from cinecopter_ros.flightplan.prepared import Limits
+from cinecopter_ros.mission.executor import FlatReference, MissionExecutor
+from cinecopter_ros.ros.qos import LATCHED, STREAM
+from cinecopter_ros.ros.runner import run_node
+from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
+
+
+def _vec(msg, v) -> None:
+    msg.x, msg.y, msg.z = float(v[0]), float(v[1]), float(v[2])
+
+
+def setpoint_messages(ref: FlatReference, stamp, plan_id: str) -> tuple[MultiDOFJointTrajectory, FlatSetpoint]:
+    """The same instant as /mission/setpoint (MultiDOFJointTrajectory, one point) and /mission/flat_setpoint."""
+    traj = MultiDOFJointTrajectory()
+    traj.header.stamp, traj.header.frame_id = stamp, "map"
+    traj.joint_names = ["base_link"]
+    point = MultiDOFJointTrajectoryPoint()
+    tf = Transform()
+    _vec(tf.translation, ref.position)
+    tf.rotation.z, tf.rotation.w = float(np.sin(ref.heading / 2)), float(np.cos(ref.heading / 2))
+    vel, acc = Twist(), Twist()
+    _vec(vel.linear, ref.velocity)
+    vel.angular.z = float(ref.heading_rate)
+    _vec(acc.linear, ref.acceleration)
+    point.transforms, point.velocities, point.accelerations = [tf], [vel], [acc]
+    sec = int(np.floor(ref.trajectory_time))
+    point.time_from_start.sec, point.time_from_start.nanosec = sec, int((ref.trajectory_time - sec) * 1e9)
+    traj.points = [point]
+
+    flat = FlatSetpoint(plan_id=plan_id, trajectory_time=float(ref.trajectory_time), heading=float(ref.heading),
+                        heading_rate=float(ref.heading_rate))
+    flat.header.stamp, flat.header.frame_id = stamp, "map"
+    _vec(flat.position, ref.position)
+    for name in ("velocity", "acceleration", "jerk", "snap"):
+        _vec(getattr(flat, name), getattr(ref, name))
+    return traj, flat
+
+
+class MissionExecutorNode(Node):
+    def __init__(self):
+        super().__init__("mission_executor")
+        self.approach_speed = float(self.declare_parameter("approach_speed", 1.0).value)
+        period = 1.0 / float(self.declare_parameter("rate", 100.0).value)
+        self.lock = threading.Lock()
+        self.trajectories: dict[str, TrajectoryMsg] = {}
+        self.status: dict[str, PlanningStatus] = {}
+        self.active_plan_id = ""
+        self.drone_position: np.ndarray | None = None
+        self.drone_heading = 0.0
+        self.mission: MissionExecutor | None = None
+        self.mission_plan_id = ""
+        self.goal_handle = None
+        self.done = threading.Event()
+        self.hold: FlatReference | None = None
+
+        latched = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(TrajectoryMsg, "/trajectory/active", self.on_trajectory, LATCHED, callback_group=latched)
+        self.create_subscription(PlanningStatus, "/trajectory/status", self.on_status, LATCHED, callback_group=latched)
+        self.create_subscription(FlightPlan, "/flight_plan/active", self.on_plan, LATCHED, callback_group=latched)
+        self.create_subscription(Odometry, "/drone/odom", self.on_odom, STREAM, callback_group=latched)
+        self.setpoint_pub = self.create_publisher(MultiDOFJointTrajectory, "/mission/setpoint", STREAM)
+        self.flat_pub = self.create_publisher(FlatSetpoint, "/mission/flat_setpoint", STREAM)
+        self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
+        self.action = ActionServer(self, ExecuteMission, "/mission/execute", execute_callback=self.execute,
+                                   goal_callback=self.on_goal, cancel_callback=self.on_cancel,
+                                   callback_group=ReentrantCallbackGroup())
+
+    # -- inputs -------------------------------------------------------------------------------------------------
+    def on_trajectory(self, msg: TrajectoryMsg) -> None:
+        with self.lock:
+            self.trajectories[msg.plan_id] = msg
+
+    def on_status(self, msg: PlanningStatus) -> None:
+        with self.lock:
+            self.status[msg.plan_id] = msg
+
+    def on_plan(self, msg: FlightPlan) -> None:
+        with self.lock:
+            self.active_plan_id = msg.plan_id
+
+    def on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        with self.lock:
+            self.drone_position = np.array([p.x, p.y, p.z])
+            self.drone_heading = float(np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- action -------------------------------------------------------------------------------------------------
+    def _resolve(self, plan_id: str) -> tuple[str, str]:
+        """(plan id, '') when it can be flown now, else ('', reason)."""
+        plan_id = plan_id or self.active_plan_id
+        if not plan_id:
+            return "", "no plan id given and no active plan"
+        status = self.status.get(plan_id)
+        if plan_id not in self.trajectories:
+            state = f" (planner state: {status.state}: {status.message})" if status else ""
+            return "", f"no trajectory for plan {plan_id}{state}"
+        if self.drone_position is None:
+            return "", "no /drone/odom yet: where is the drone?"
+        return plan_id, ""
+
+    def on_goal(self, goal_request) -> GoalResponse:
+        # Only a mission under way makes a goal impossible; any other problem aborts it with its reason.
+        with self.lock:
+            busy = self.goal_handle is not None
+            if not busy:
+                self.goal_handle = "reserved"  # until execute() takes it, so two goals cannot both start
+        if busy:
+            self.get_logger().warning("goal rejected: a mission is under way")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def on_cancel(self, goal_handle) -> CancelResponse:
+        with self.lock:
+            if self.mission is not None:
+                self.mission.cancel(self.now())
+        return CancelResponse.ACCEPT
+
+    def execute(self, goal_handle):
+        result = ExecuteMission.Result()
+        with self.lock:
+            plan_id, reason = self._resolve(goal_handle.request.plan_id)
+            if reason:
+                self.goal_handle = None
+                goal_handle.abort()
+                result.message = reason
+                return result
+            try:
+                traj = trajectory_from_msg(self.trajectories[plan_id])
+            except TrajectoryMessageError as exc:
+                self.goal_handle = None
+                goal_handle.abort()
+                result.message = f"plan {plan_id}: bad trajectory: {exc}"
+                return result
+            msg = self.trajectories[plan_id]
+            limits = Limits(msg.max_acceleration or 1.0, msg.max_jerk or 0.3, msg.max_snap or 0.5)
+            mission = MissionExecutor(traj, limits, approach_speed=self.approach_speed)
+            mission.start(self.now(), self.drone_position, self.drone_heading)
+            self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
+            self.done.clear()
+        self.get_logger().info(f"mission {plan_id}: {mission.phase}, {traj.duration:.1f} s of trajectory")
+        while not self.done.wait(0.1):
+            if not self.context.ok():
+                break
+        with self.lock:
+            cancelled = mission.cancelled
+            self.mission, self.goal_handle = None, None
+        if cancelled:
+            goal_handle.canceled()
+            result.success, result.message = False, f"mission {plan_id} cancelled: braked to hover"
+        else:
+            goal_handle.succeed()
+            result.success, result.message = True, f"mission {plan_id} flown ({traj.duration:.2f} s)"
+        self.get_logger().info(result.message)
+        return result
+
+    # -- 100 Hz stream ------------------------------------------------------------------------------------------
+    def tick(self) -> None:
+        now = self.now()
+        with self.lock:
+            mission, goal_handle, plan_id = self.mission, self.goal_handle, self.mission_plan_id
+            if mission is None:
+                ref = self.hold
+            else:
+                ref = mission.reference(now)
+                self.hold = ref
+        if ref is None:
+            return
+        stamp = self.get_clock().now().to_msg()
+        setpoint, flat = setpoint_messages(ref, stamp, plan_id)
+        self.setpoint_pub.publish(setpoint)
+        self.flat_pub.publish(flat)
+        if mission is not None and goal_handle not in (None, "reserved"):
+            feedback = ExecuteMission.Feedback(trajectory_time=float(ref.trajectory_time),
+                                               progress=mission.progress(now),
+                                               next_waypoint=mission.next_waypoint(ref.trajectory_time))
+            goal_handle.publish_feedback(feedback)
+            if mission.finished:
+                self.done.set()
+
+
+def main(args=None) -> int:
+    return run_node(MissionExecutorNode, args, threads=4)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
