@@ -1,0 +1,143 @@
+"""Rebuild a complete, indexed bag from a truncated or damaged one (a recorder killed with SIGKILL, a
+full disk, an interrupted copy).
+
+The input is read linearly from the start; every schema, channel and message up to the first record
+that cannot be read is kept. A chunk whose compressed data or CRC is bad is skipped (its messages are
+counted as lost) and reading goes on, since chunk records carry their own length. The output is written
+with BagWriter: summary, statistics, indexes and a fresh ``rosbag2`` metadata record, so ``rosbags``,
+``mcap-ros2-support`` and ``ros2 bag`` read it.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+
+from . import qos as qosmod
+from .errors import BagError, InvalidBagError, TopicTypeChangedError
+from .info import MCAP_MAGIC
+from .writer import METADATA_NAME, BagWriter
+
+_READ_ERRORS = (McapError, struct.error, EOFError, ValueError, KeyError, UnicodeDecodeError, MemoryError)
+
+
+@dataclass
+class RecoverReport:
+    input: str
+    output: str
+    messages: int = 0
+    topics: dict = field(default_factory=dict)
+    chunks_skipped: int = 0
+    messages_skipped: int = 0
+    complete: bool = False       # the input had a footer: nothing was missing
+    stopped_reason: str = ""     # why reading stopped before a footer, if it did
+    warnings: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str = "zstd",
+            overwrite: bool = False) -> RecoverReport:
+    """Copy every readable message of ``src`` into a new finalized bag ``dst``."""
+    src, dst = Path(src), Path(dst)
+    if src.resolve() == dst.resolve():
+        raise BagError(f"{dst}: output must differ from the input")
+    try:
+        with open(src, "rb") as f:
+            if f.read(8) != MCAP_MAGIC:
+                raise InvalidBagError(f"{src}: not an MCAP file (bad magic at the start); nothing to recover")
+    except OSError as exc:
+        raise InvalidBagError(f"{src}: cannot read: {exc.strerror or exc}") from None
+
+    report = RecoverReport(input=str(src), output=str(dst))
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    out_channel: dict[int, int | None] = {}  # input channel id -> output channel id (None: refused)
+    writer = BagWriter(dst, compression=compression, overwrite=overwrite, flush_interval=3600.0)
+
+    def open_channel(cid: int) -> int | None:
+        if cid in out_channel:
+            return out_channel[cid]
+        ch = channels.get(cid)
+        sch = schemas.get(ch.schema_id) if ch else None
+        if ch is None or sch is None:
+            report.warnings.append(f"message on unknown channel {cid} (or its schema) skipped")
+            out_channel[cid] = None
+            return None
+        try:
+            profiles = qosmod.parse_profiles(ch.metadata.get("offered_qos_profiles", ""))
+        except qosmod.QosFormatError as exc:
+            report.warnings.append(f"{ch.topic}: {exc}; QoS dropped")
+            profiles = []
+        try:
+            out_channel[cid] = writer.add_topic(
+                ch.topic, sch.name, offered_qos_profiles=profiles,
+                type_hash=ch.metadata.get("topic_type_hash", ""), definition=sch.data.decode("utf-8"),
+                schema_encoding=sch.encoding, message_encoding=ch.message_encoding)
+        except (TopicTypeChangedError, BagError) as exc:
+            report.warnings.append(f"{ch.topic}: {exc}")
+            out_channel[cid] = None
+        return out_channel[cid]
+
+    def take(record) -> None:
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Message):
+            oc = open_channel(record.channel_id)
+            if oc is None:
+                report.messages_skipped += 1
+                return
+            writer.write(oc, record.data, record.log_time, record.publish_time, record.sequence)
+            report.messages += 1
+            topic = channels[record.channel_id].topic
+            report.topics[topic] = report.topics.get(topic, 0) + 1
+
+    try:
+        with open(src, "rb") as f:
+            records = StreamReader(f, emit_chunks=True, validate_crcs=False).records
+            while True:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    break
+                except _READ_ERRORS as exc:
+                    report.stopped_reason = (f"unreadable record at byte {f.tell()} "
+                                             f"({type(exc).__name__}: {exc or 'end of file'})")
+                    break
+                if isinstance(record, Chunk):
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True)
+                    except Exception as exc:  # noqa: BLE001 - any decompression library error
+                        report.chunks_skipped += 1
+                        report.warnings.append(f"chunk at {record.message_start_time} ns skipped: {exc}")
+                        continue
+                    for r in inner:
+                        take(r)
+                elif isinstance(record, Metadata):
+                    if record.name != METADATA_NAME:
+                        writer.add_metadata(record.name, record.metadata)
+                elif isinstance(record, Attachment):
+                    report.warnings.append(f"attachment {record.name!r} not copied")
+                elif isinstance(record, DataEnd):
+                    report.complete = True
+                    break
+                elif isinstance(record, Footer):
+                    report.complete = True
+                    break
+                else:
+                    take(record)
+        # topics that were declared but had no message yet still belong in the bag
+        for cid in channels:
+            open_channel(cid)
+    finally:
+        writer.close()
+    return report

@@ -1,0 +1,156 @@
+"""Player node: replays an MCAP bag (ours, or any rosbag2 MCAP whose types are installed) on the ROS graph
+(thin rclpy adapter around ``cinecopter_ros.bag.player``).
+
+One publisher per topic, with the QoS the bag's ``offered_qos_profiles`` call for; the serialized bytes
+are published as recorded (no deserialization). Topics whose types are not installed are skipped with a
+warning naming them. Optionally publishes ``/clock`` (``rosgraph_msgs/Clock``) with the bag time; the
+bag's own ``/clock`` is then not replayed, so the graph has one time source.
+
+Parameters: bag (string, required), rate (default 1.0), start_offset (s), loop (bool), topics (string[]),
+clock (Hz, 0 = off), delay (s before the first message), wait_for_subscribers (s: wait up to this long
+until every publisher has a subscriber; 0 = don't wait).
+Exit codes: 0 ok, 1 invalid bag (or nothing playable), 2 bad parameters.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+
+from cinecopter_ros.bag.errors import BagError
+from cinecopter_ros.bag.player import PlaybackBag, PlayOptions, play
+from cinecopter_ros.bag.ros_qos import rclpy_from_profile
+from cinecopter_ros.bag.ros_types import message_class
+from cinecopter_ros.bag.schema import UnknownMessageTypeError
+
+NODE_NAME = "bag_player"
+CLOCK_TOPIC = "/clock"
+
+_PARAMS = {
+    "bag": (Parameter.Type.STRING, ""),
+    "rate": (Parameter.Type.DOUBLE, 1.0),
+    "start_offset": (Parameter.Type.DOUBLE, 0.0),
+    "loop": (Parameter.Type.BOOL, False),
+    "topics": (Parameter.Type.STRING_ARRAY, []),
+    "clock": (Parameter.Type.DOUBLE, 0.0),
+    "delay": (Parameter.Type.DOUBLE, 0.0),
+    "wait_for_subscribers": (Parameter.Type.DOUBLE, 0.0),
+}
+
+
+class PlayerNode(Node):
+    def __init__(self, parameter_overrides: list[Parameter] | None = None, context=None):
+        super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides or [])
+        p = {}
+        for name, (ptype, default) in _PARAMS.items():
+            self.declare_parameter(name, ptype)
+            try:
+                value = self.get_parameter(name).value
+            except ParameterUninitializedException:
+                value = default
+            p[name] = default if value is None else value
+        if not p["bag"]:
+            raise ValueError("bag: required (path of the .mcap file to play)")
+        self.options = PlayOptions(rate=float(p["rate"]), start_offset=float(p["start_offset"]),
+                                   loop=bool(p["loop"]), topics=list(p["topics"]) or None,
+                                   clock_hz=float(p["clock"]), delay=float(p["delay"]))
+        self.options.validate()
+        self.wait_for_subscribers = float(p["wait_for_subscribers"])
+        self.bag = PlaybackBag(p["bag"], self.options.topics)
+        log = self.get_logger()
+        self.publishers_by_topic = {}
+        for topic in self.bag.topics.values():
+            if self.options.clock_hz > 0 and topic.name == CLOCK_TOPIC:
+                log.info("the bag's /clock is not replayed: /clock comes from the player's bag time")
+                continue
+            try:
+                cls = message_class(topic.type)
+            except UnknownMessageTypeError as exc:
+                log.warning(f"{topic.name}: skipped: {exc}")
+                continue
+            self.publishers_by_topic[topic.name] = self.create_publisher(
+                cls, topic.name, rclpy_from_profile(topic.qos))
+        if not self.publishers_by_topic:
+            raise BagError(f"{p['bag']}: no topic of the bag can be played here "
+                           f"(none selected, or their types are not installed)")
+        self.clock_pub = None
+        if self.options.clock_hz > 0:
+            from rosgraph_msgs.msg import Clock
+            self._clock_msg = Clock()
+            self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
+
+    def publish(self, topic: str, data: bytes) -> None:
+        self.publishers_by_topic[topic].publish(data)
+
+    def publish_clock(self, t_ns: int) -> None:
+        msg = self._clock_msg
+        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+    def wait_for_matches(self, stop: threading.Event) -> bool:
+        """Wait until every publisher has at least one subscriber (or the timeout)."""
+        end = time.monotonic() + self.wait_for_subscribers
+        while time.monotonic() < end and not stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
+                return True
+            stop.wait(0.05)
+        return False
+
+
+def run(params: dict | None = None, args: list[str] | None = None) -> int:
+    """Play the bag once (or in a loop until SIGINT/SIGTERM); ``params`` override ROS parameters."""
+    overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            node = PlayerNode(overrides, context=context)
+        except BagError as exc:
+            print(f"bag play: {exc}", file=sys.stderr)
+            return 1
+        except ValueError as exc:
+            print(f"bag play: {exc}", file=sys.stderr)
+            return 2
+        log = node.get_logger()
+        if node.wait_for_subscribers > 0 and not node.wait_for_matches(stop):
+            log.warning("not every topic has a subscriber yet; playing anyway")
+        try:
+            report = play(node.bag, node.options, node.publish,
+                          node.publish_clock if node.clock_pub else None, stop=stop,
+                          topics=list(node.publishers_by_topic))
+        except BagError as exc:
+            print(f"bag play: {exc}", file=sys.stderr)
+            return 1
+        total = sum(report.published.values())
+        log.info(f"published {total} messages on {len(report.published)} topics in {report.passes} pass(es)"
+                 f"{' (stopped)' if report.stopped else ''}; max lateness {report.max_lateness_s * 1e3:.2f} ms")
+        # let reliable writers deliver their last samples before the process goes away
+        stop.wait(0.5)
+        return 0
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        if node is not None:
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def main(argv: list[str] | None = None) -> None:
+    sys.exit(run(args=sys.argv if argv is None else argv))
+
+
+if __name__ == "__main__":
+    main()

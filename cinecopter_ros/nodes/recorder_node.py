@@ -1,0 +1,192 @@
+"""Recorder node: records the ROS graph's topics into a rosbag2-compatible MCAP file (thin rclpy adapter
+around ``cinecopter_ros.bag.recorder``).
+
+It polls the graph for topics as they appear, subscribes raw (serialized CDR, no deserialization) with
+QoS matched to the publishers (transient-local when every publisher is, so latched topics published
+before the recorder started are recorded too), stamps ``log_time`` with the node's clock (simulation
+time under ``use_sim_time``) and finalizes the file on SIGINT/SIGTERM (or after ``duration`` s).
+
+Parameters (``--ros-args -p name:=value`` or ``--params-file``):
+  output (string, required), topics (string[]; empty = all), regex, exclude (strings, full-match),
+  include_hidden (bool), compression (zstd|lz4|none), chunk_size (bytes), flush_interval (s, default 1),
+  poll_interval (s, default 0.1), duration (s, 0 = until signalled), executor (events|single).
+Exit codes: 0 ok, 1 write failure (disk full...), 2 bad parameters.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from cinecopter_ros.bag.errors import BagError
+from cinecopter_ros.bag.recorder import Recorder, TopicSelector
+from cinecopter_ros.bag.ros_qos import profile_from_rclpy, subscription_qos
+from cinecopter_ros.bag.ros_types import message_class
+from cinecopter_ros.bag.schema import UnknownMessageTypeError
+from cinecopter_ros.bag.writer import BagWriter
+
+NODE_NAME = "bag_recorder"
+
+_PARAMS = {
+    "output": (Parameter.Type.STRING, ""),
+    "topics": (Parameter.Type.STRING_ARRAY, []),
+    "regex": (Parameter.Type.STRING, ""),
+    "exclude": (Parameter.Type.STRING, ""),
+    "include_hidden": (Parameter.Type.BOOL, False),
+    "compression": (Parameter.Type.STRING, "zstd"),
+    "chunk_size": (Parameter.Type.INTEGER, 1 << 20),
+    "flush_interval": (Parameter.Type.DOUBLE, 1.0),
+    "poll_interval": (Parameter.Type.DOUBLE, 0.1),
+    "duration": (Parameter.Type.DOUBLE, 0.0),
+    "executor": (Parameter.Type.STRING, "events"),
+    "overwrite": (Parameter.Type.BOOL, False),
+}
+
+
+class RecorderNode(Node):
+    def __init__(self, parameter_overrides: list[Parameter] | None = None, context=None):
+        super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides or [])
+        p = {}
+        for name, (ptype, default) in _PARAMS.items():
+            self.declare_parameter(name, ptype)
+            try:
+                value = self.get_parameter(name).value
+            except ParameterUninitializedException:
+                value = default
+            p[name] = default if value is None else value
+        if not p["output"]:
+            raise ValueError("output: required (path of the .mcap file to write)")
+        if p["poll_interval"] <= 0:
+            raise ValueError(f"poll_interval: {p['poll_interval']!r}: must be > 0 s")
+        if p["executor"] not in ("events", "single"):
+            raise ValueError(f"executor: {p['executor']!r}: expected events or single")
+        self.params = p
+        selector = TopicSelector(p["topics"], p["regex"] or None, p["exclude"] or None, p["include_hidden"])
+        writer = BagWriter(p["output"], compression=p["compression"], chunk_size=int(p["chunk_size"]),
+                           flush_interval=float(p["flush_interval"]), overwrite=bool(p["overwrite"]))
+        self.recorder = Recorder(writer, selector, warn=lambda m: self.get_logger().warning(m))
+        self.stop = threading.Event()
+        self._subs: dict[str, object] = {}        # topic -> subscription
+        self._seen: dict[str, str] = {}           # topic -> type handled (recorded or skipped)
+        self._clock = self.get_clock()
+        self._started = time.monotonic()
+        self.create_timer(float(p["poll_interval"]), self._poll_graph)
+        self.create_timer(0.25, self._tick)
+        self._poll_graph()
+        self.get_logger().info(f"recording to {p['output']}")
+
+    # graph discovery -------------------------------------------------------------------------------
+    def _poll_graph(self) -> None:
+        if self.recorder.failed:
+            self.stop.set()
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if not self.recorder.wants(topic):
+                continue
+            recorded = self._seen.get(topic)
+            if recorded is not None:
+                if topic in self._subs:
+                    for other in types:
+                        if other != recorded:
+                            self.recorder.offer(topic, other)  # warns once: type changed, refused
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: wait for a publisher to know its QoS
+            msgtype = infos[0].topic_type
+            offers = [profile_from_rclpy(i.qos_profile) for i in infos if i.topic_type == msgtype]
+            self._seen[topic] = msgtype
+            try:
+                cls = message_class(msgtype)
+            except UnknownMessageTypeError as exc:
+                self.recorder._skip(topic, msgtype, f"topic {topic}: not recorded: {exc}")
+                continue
+            channel = self.recorder.offer(topic, msgtype, offers, str(infos[0].topic_type_hash))
+            if channel is None:
+                continue
+            self._subs[topic] = self.create_subscription(
+                cls, topic, self._callback(channel, topic), subscription_qos(offers), raw=True)
+            self.get_logger().info(
+                f"recording {topic} [{msgtype}] ({offers[0]['reliability']}, {offers[0]['durability']})")
+
+    def _callback(self, channel: int, topic: str):
+        record = self.recorder.record
+        clock = self._clock
+        stop = self.stop
+
+        def on_message(data: bytes) -> None:
+            t = clock.now().nanoseconds
+            if not record(channel, topic, data, t, t):
+                stop.set()
+        return on_message
+
+    def _tick(self) -> None:
+        self.recorder.tick()
+        if self.recorder.failed:
+            self.stop.set()
+        duration = float(self.params["duration"])
+        if duration > 0 and time.monotonic() - self._started >= duration:
+            self.stop.set()
+
+    def finish(self) -> int:
+        self.recorder.close()
+        stats = self.recorder.stats
+        log = self.get_logger()
+        if self.recorder.failed:
+            log.error(str(self.recorder.failed))
+            return 1
+        log.info(f"wrote {stats.messages} messages on {len(stats.topics)} topics to {self.params['output']}")
+        for topic, n in stats.refused.items():
+            log.warning(f"{topic}: {n} messages of a changed type refused")
+        return 0
+
+
+def run(params: dict | None = None, args: list[str] | None = None) -> int:
+    """Record until SIGINT/SIGTERM or ``duration``; ``params`` override ROS parameters."""
+    overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        try:
+            node = RecorderNode(overrides, context=context)
+        except (ValueError, BagError) as exc:
+            print(f"bag record: {exc}", file=sys.stderr)
+            return 1 if isinstance(exc, BagError) else 2
+        stop = node.stop
+        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            if node.params["executor"] == "events":
+                from rclpy.experimental import EventsExecutor
+                executor = EventsExecutor(context=context)
+            else:
+                from rclpy.executors import SingleThreadedExecutor
+                executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            while not stop.is_set() and context.ok():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+        return node.finish()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def main(argv: list[str] | None = None) -> None:
+    sys.exit(run(args=sys.argv if argv is None else argv))
+
+
+if __name__ == "__main__":
+    main()
