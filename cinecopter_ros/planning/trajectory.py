@@ -1,0 +1,189 @@
+"""Backend-independent planned trajectory: pieces laid end to end on [0, duration] (thesis (4.25)–(4.26)).
+
+A piece is either a clamped B-spline (knots and control points, the exact representation of ch. 4) or a polynomial
+in local time (for the bi-level backend). ``Trajectory.evaluate`` is vectorised: one scipy/NumPy call per piece.
+Before 0 the trajectory rests at its start and after ``duration`` at its end (4.26).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+
+@dataclass
+class BSplinePiece:
+    """Clamped B-spline piece: absolute knots (m+1,), control points (n+1, 3) as rows, degree k; ``segment`` is the
+    1-based leg index it flies; ``kind`` is "bspline" or "hold" (a stationary piece)."""
+
+    knots: np.ndarray
+    control_points: np.ndarray
+    degree: int
+    segment: int
+    kind: str = "bspline"
+
+    def __post_init__(self):
+        self.knots = np.asarray(self.knots, dtype=float)
+        self.control_points = np.asarray(self.control_points, dtype=float)
+        self._spline = BSpline(self.knots, self.control_points, self.degree, extrapolate=False)
+        self._derivs = {0: self._spline}
+
+    @property
+    def t0(self) -> float:
+        return float(self.knots[self.degree])
+
+    @property
+    def t1(self) -> float:
+        return float(self.knots[-self.degree - 1])
+
+    @property
+    def knot_steps(self) -> np.ndarray:
+        return np.diff(self.knots[self.degree:len(self.knots) - self.degree])
+
+    def _spl(self, order: int) -> BSpline:
+        if order not in self._derivs:
+            self._derivs[order] = self._spline.derivative(order)
+        return self._derivs[order]
+
+    def evaluate(self, t, order: int = 0) -> np.ndarray:
+        """ζ^(order)(t) for t in [t0, t1] (end point as the left limit, Remark 12); (len(t), 3)."""
+        t = np.clip(np.asarray(t, dtype=float), self.t0, self.t1)
+        if order > self.degree:
+            return np.zeros(t.shape + (3,))
+        return np.asarray(self._spl(order)(t))
+
+    def derivative_control_points(self, order: int) -> np.ndarray:
+        """(n+1−order, 3) control points of the order-th derivative (scipy's, independent of our D matrices)."""
+        if order == 0:
+            return self.control_points
+        if order > self.degree:
+            return np.zeros((1, 3))
+        count = self.control_points.shape[0] - order
+        return np.asarray(self._spl(order).c[:count])
+
+    def shifted(self, dt: float) -> "BSplinePiece":
+        return BSplinePiece(self.knots + dt, self.control_points, self.degree, self.segment, self.kind)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "segment": self.segment, "degree": self.degree,
+                "knots": self.knots.tolist(), "control_points": self.control_points.tolist()}
+
+
+@dataclass
+class PolynomialPiece:
+    """Polynomial piece on [t0, t1]: ζ(t) = Σ_q coefficients[q] (t − t0)^q, coefficients (deg+1, 3)."""
+
+    t0: float
+    t1: float
+    coefficients: np.ndarray
+    segment: int
+    kind: str = "polynomial"
+
+    def __post_init__(self):
+        self.coefficients = np.asarray(self.coefficients, dtype=float)
+
+    def evaluate(self, t, order: int = 0) -> np.ndarray:
+        t = np.clip(np.asarray(t, dtype=float), self.t0, self.t1) - self.t0
+        c = self.coefficients
+        for _ in range(order):
+            c = c[1:] * np.arange(1, c.shape[0])[:, None] if c.shape[0] > 1 else np.zeros((1, 3))
+        powers = t[..., None] ** np.arange(c.shape[0])
+        return powers @ c
+
+    def derivative_control_points(self, order: int):
+        return None  # no convex-hull representation: verified on the grid only
+
+    def shifted(self, dt: float) -> "PolynomialPiece":
+        return PolynomialPiece(self.t0 + dt, self.t1 + dt, self.coefficients, self.segment, self.kind)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "segment": self.segment, "t0": self.t0, "t1": self.t1,
+                "coefficients": self.coefficients.tolist()}
+
+
+@dataclass
+class Trajectory:
+    """The planned trajectory of a whole plan. ``guarantee`` is "exact" (convex hull) or "checkpoints"."""
+
+    pieces: list
+    backend: str = "bspline"
+    fallback: bool = False
+    guarantee: str = "exact"
+    speed_limits: list = field(default_factory=list)  # ν_i per leg (1-based leg i at index i-1), 0 on a hold leg
+    max_acceleration: float = 0.0
+    max_jerk: float = 0.0
+    max_snap: float = 0.0
+
+    def __post_init__(self):
+        if not self.pieces:
+            raise ValueError("a trajectory needs at least one piece")
+        self._starts = np.array([p.t0 for p in self.pieces])
+
+    @property
+    def duration(self) -> float:
+        return float(self.pieces[-1].t1 - self.pieces[0].t0)
+
+    @property
+    def connection_times(self) -> np.ndarray:
+        """t_1 … t_{N−1}: where consecutive pieces meet (4.25)."""
+        return np.array([p.t1 for p in self.pieces[:-1]])
+
+    def _piece_index(self, t: np.ndarray) -> np.ndarray:
+        # Piece i covers [t_{i-1}, t_i[ (4.26); the end time belongs to the last piece.
+        return np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.pieces) - 1)
+
+    def evaluate(self, t, derivative_order: int = 0) -> np.ndarray:
+        """ζ^(derivative_order)(t), vectorised: (3,) for a scalar t, (len(t), 3) for an array."""
+        scalar = np.ndim(t) == 0
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros(tt.shape + (3,))
+        idx = self._piece_index(tt)
+        for i in np.unique(idx):
+            mask = idx == i
+            out[mask] = self.pieces[i].evaluate(tt[mask], derivative_order)
+        if derivative_order > 0:  # at rest outside [0, T]
+            out[(tt < self.pieces[0].t0) | (tt > self.pieces[-1].t1)] = 0.0
+        return out[0] if scalar else out
+
+    def segment_at(self, t):
+        """1-based index of the leg flown at t (piece i on [t_{i−1}, t_i[, the last piece at t = T)."""
+        scalar = np.ndim(t) == 0
+        idx = self._piece_index(np.atleast_1d(np.asarray(t, dtype=float)))
+        seg = np.array([self.pieces[i].segment for i in idx], dtype=int)
+        return int(seg[0]) if scalar else seg
+
+    def sample_times(self, dt: float) -> np.ndarray:
+        """Every dt from 0, plus exactly the duration (not repeated if the grid already lands on it)."""
+        if dt <= 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        T = self.duration
+        t = np.arange(0.0, T, dt)
+        if t.size == 0 or T - t[-1] > 1e-9:
+            t = np.append(t, T)
+        else:
+            t[-1] = T
+        return t
+
+    def sample(self, dt: float = 0.05) -> list[dict]:
+        """The contract's samples: {"t", "segment", "position", "velocity", "acceleration", "jerk"} (ENU, SI)."""
+        t = self.sample_times(dt)
+        t_abs = t + self.pieces[0].t0
+        vals = [self.evaluate(t_abs, q) for q in range(4)]
+        seg = self.segment_at(t_abs)
+        return [{"t": float(t[i]), "segment": int(seg[i]), "position": vals[0][i].tolist(),
+                 "velocity": vals[1][i].tolist(), "acceleration": vals[2][i].tolist(), "jerk": vals[3][i].tolist()}
+                for i in range(t.size)]
+
+    def limits_dict(self) -> dict:
+        """The contract's "limits": the bounds the trajectory was planned to respect."""
+        return {"max_speed_per_segment": [float(v) for v in self.speed_limits],
+                "max_acceleration": float(self.max_acceleration), "max_jerk": float(self.max_jerk),
+                "max_snap": float(self.max_snap)}
+
+    def to_contract(self, dt: float = 0.05, solve_time_s: float = 0.0) -> dict:
+        """The JSON document of `cinecopter plan trajectory --json OUT` (interfaces.md §3)."""
+        return {"backend": self.backend, "fallback": bool(self.fallback), "guarantee": self.guarantee,
+                "dense_excess": {"speed": 0.0, "acceleration": 0.0, "jerk": 0.0},
+                "duration_s": self.duration, "solve_time_s": float(solve_time_s), "limits": self.limits_dict(),
+                "samples": self.sample(dt)}
