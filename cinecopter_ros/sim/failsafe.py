@@ -1,0 +1,145 @@
+"""Failsafes between the references coming over ROS and the flight controller (issue 5, "Bad input and faults").
+
+- `SetpointGuard`: refuses NaN/Inf and jumps, rides out a refused or missing sample on the Taylor extrapolation of
+  the last good one ("hold the last safe state"), and switches to a hover failsafe (brake and hold) once the last
+  good setpoint is older than 0.5 s of simulation time. Every decision is reported in `status`.
+- `HeadingSelector`: uses the camera controller's heading while it is alive, else the heading of /mission/setpoint,
+  and turns smoothly (rate-limited) whenever the source changes or jumps.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cinecopter_ros.sim.controller import FlatSetpoint
+
+OK = "ok"
+HOLD_NAN = "holding_last_safe_setpoint:non_finite"
+HOLD_JUMP = "holding_last_safe_setpoint:jump"
+HOLD_MISSING = "holding_last_safe_setpoint:missing"
+HOVER_STALE = "hover_failsafe:stale_setpoint"
+HOVER_NONE = "hover_failsafe:no_setpoint"
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass
+class GuardOutput:
+    setpoint: FlatSetpoint
+    status: str  # one of the constants above
+    failsafe: bool  # True when hovering on the failsafe
+
+
+class SetpointGuard:
+    """Validates flat setpoints and produces the one the controller flies now.
+
+    Args:
+        stale_timeout: sim seconds after the last good setpoint before the hover failsafe (issue: 0.5 s).
+        max_jump: metres a new setpoint may differ from the extrapolation of the previous good one.
+        brake_deceleration: m/s^2 used to place the hover point ahead of a moving drone (smooth stop).
+    """
+
+    def __init__(self, stale_timeout: float = 0.5, max_jump: float = 0.5, brake_deceleration: float = 1.0):
+        self.stale_timeout = float(stale_timeout)
+        self.max_jump = float(max_jump)
+        self.brake_deceleration = float(brake_deceleration)
+        self._good: FlatSetpoint | None = None
+        self._good_time: float | None = None
+        self._hover: FlatSetpoint | None = None
+        self._pending_status = OK
+        self.rejected = 0
+
+    def submit(self, setpoint: FlatSetpoint, stamp: float) -> str:
+        """Offer a new setpoint stamped with sim time; returns OK or the reason it was refused."""
+        if not setpoint.is_finite() or not math.isfinite(stamp):
+            self.rejected += 1
+            self._pending_status = HOLD_NAN
+            return HOLD_NAN
+        if self._good is not None and self._hover is None:
+            pred = self._good.extrapolated(max(0.0, stamp - self._good_time))
+            if float(np.linalg.norm(setpoint.position - pred.position)) > self.max_jump:
+                self.rejected += 1
+                self._pending_status = HOLD_JUMP
+                return HOLD_JUMP
+        self._good, self._good_time = setpoint, float(stamp)
+        self._hover = None
+        self._pending_status = OK
+        return OK
+
+    def current(self, now: float, position, velocity) -> GuardOutput:
+        """The setpoint to fly at sim time `now`, given the drone's position and velocity (for the hover point)."""
+        if self._good is None:
+            if self._hover is None:
+                self._hover = self._hover_point(position, velocity)
+            return GuardOutput(self._hover, HOVER_NONE, True)
+        age = now - self._good_time
+        if age > self.stale_timeout or self._hover is not None:
+            if self._hover is None:
+                self._hover = self._hover_point(position, velocity)
+            return GuardOutput(self._hover, HOVER_STALE, True)
+        status = self._pending_status
+        if age > 1e-9 and status == OK:
+            status = HOLD_MISSING
+        sp = self._good if age <= 1e-9 else self._good.extrapolated(age)
+        return GuardOutput(sp, status, False)
+
+    def _hover_point(self, position, velocity) -> FlatSetpoint:
+        # Stop where a constant deceleration would bring the drone to rest, so braking is smooth, not a snap-back.
+        p = np.asarray(position, dtype=float)
+        v = np.asarray(velocity, dtype=float)
+        s = float(np.linalg.norm(v))
+        ahead = v * (s / (2 * self.brake_deceleration)) if s > 1e-6 else np.zeros(3)
+        return FlatSetpoint.hover(p + ahead)
+
+
+class HeadingSelector:
+    """Heading source selection with a smooth, rate-limited transition (issue 5: "turns smoothly").
+
+    The output follows the chosen source exactly while it moves slower than `max_rate`; after a switch (camera
+    controller lost or back) or a jump it slews at `max_rate` until it has caught up.
+    """
+
+    def __init__(self, camera_timeout: float = 0.5, max_rate: float = math.radians(30.0)):
+        self.camera_timeout = float(camera_timeout)
+        self.max_rate = float(max_rate)
+        self._cam = None  # (heading, rate, acc, stamp)
+        self._sp = None  # (heading, rate, stamp)
+        self.heading = None
+        self.source = "none"
+
+    def submit_camera(self, heading: float, rate: float, acceleration: float, stamp: float) -> bool:
+        if all(map(math.isfinite, (heading, rate, acceleration, stamp))):
+            self._cam = (heading, rate, acceleration, stamp)
+            return True
+        return False
+
+    def submit_setpoint(self, heading: float, rate: float, stamp: float) -> bool:
+        if all(map(math.isfinite, (heading, rate, stamp))):
+            self._sp = (heading, rate, stamp)
+            return True
+        return False
+
+    def update(self, now: float, dt: float, fallback_heading: float):
+        """Returns (heading, heading_rate, heading_acceleration, source) for the controller."""
+        if self._cam is not None and now - self._cam[3] <= self.camera_timeout:
+            target, rate, acc, src = self._cam[0], self._cam[1], self._cam[2], "camera"
+        elif self._sp is not None:
+            target, rate, acc, src = self._sp[0], self._sp[1], 0.0, "setpoint"
+        else:
+            target, rate, acc, src = fallback_heading, 0.0, 0.0, "hold"
+        if self.heading is None:
+            self.heading = target
+        err = wrap_angle(target - self.heading)
+        step = self.max_rate * dt
+        if abs(err) <= step + abs(rate) * dt:
+            self.heading = target
+            out_rate, out_acc = rate, acc
+        else:
+            self.heading = wrap_angle(self.heading + math.copysign(step, err))
+            out_rate, out_acc = math.copysign(self.max_rate, err), 0.0
+        self.source = src
+        return self.heading, out_rate, out_acc, src
