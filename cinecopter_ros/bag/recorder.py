@@ -151,6 +151,15 @@ class Recorder:
         except BagWriteError as exc:
             self._fail(exc)
 
+    def flush(self) -> None:
+        """Flush now (e.g. before a planned stop of a producer)."""
+        if self.failed:
+            return
+        try:
+            self.writer.flush()
+        except BagWriteError as exc:
+            self._fail(exc)
+
     def close(self) -> None:
         try:
             self.writer.close()
