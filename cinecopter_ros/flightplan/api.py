@@ -35,6 +35,7 @@ class ValidationResult:
     errors: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     prepared: Optional[PreparedPlan] = None
+    drone: Optional[str] = None  # the drone profile the plan was checked against (its ``drone`` or the default)
 
     @property
     def valid(self) -> bool:
@@ -83,7 +84,7 @@ def validate_data(data, *, profile_dir=None, geofence: Union[Geofence, dict, str
                 probs.messages.append("plan: invalid")
             return ValidationResult(None, probs.messages)
         prepared = preprocess(plan, profile)
-        return ValidationResult(plan, [], list(prepared.warnings), prepared)
+        return ValidationResult(plan, [], list(prepared.warnings), prepared, profile.name)
     except Exception as exc:  # noqa: BLE001 - the public API must not raise on any input
         return ValidationResult(None, probs.messages + [
             f"plan: internal error while validating ({type(exc).__name__}: {exc}); please report it"])

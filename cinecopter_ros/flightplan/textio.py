@@ -61,15 +61,16 @@ def _json_pairs(pairs: list) -> KeyedDict:
 
 
 def _looks_like_json(text: str) -> bool:
+    """JSON if it opens with ``{"`` or ``[`` (whitespace allowed): YAML flow style would not quote its first key."""
     stripped = text.lstrip()
-    return stripped.startswith("{") or stripped.startswith("[")
+    return stripped.startswith("[") or (stripped.startswith("{") and stripped[1:].lstrip().startswith(("\"", "}")))
 
 
 def parse_text(text: Union[str, bytes]) -> tuple[Optional[Any], list[str]]:
     """Parse plan text into plain data (mappings are :class:`KeyedDict`). Returns (data or None, errors).
 
-    JSON is tried first when the text starts with ``{`` or ``[``; YAML otherwise (and as a fallback, since YAML flow
-    style also starts with ``{``). Texts over :data:`MAX_PLAN_BYTES` are refused before parsing.
+    Text opening like JSON (``{"`` or ``[``) is parsed as JSON only; anything else as YAML (so YAML flow style
+    ``{format: ...}`` still works). Texts over :data:`MAX_PLAN_BYTES` are refused before parsing.
     """
     if isinstance(text, (bytes, bytearray)):
         size = len(text)
@@ -86,24 +87,23 @@ def parse_text(text: Union[str, bytes]) -> tuple[Optional[Any], list[str]]:
         return None, [f"plan: file is {size} bytes, over the 1 MiB limit ({MAX_PLAN_BYTES} bytes)"]
     if not text.strip():
         return None, ["plan: empty document"]
-    json_error = None
     if _looks_like_json(text):
         try:
             return json.loads(text, object_pairs_hook=_json_pairs), []
         except RecursionError:
             return None, ["plan: malformed JSON: nesting too deep"]
         except ValueError as exc:
-            json_error = f"plan: malformed JSON: {exc}"
+            return None, [f"plan: malformed JSON: {exc}"]
     try:
         docs = list(yaml.load_all(text, Loader=_DuplicateKeyLoader))
     except RecursionError:
         return None, ["plan: malformed YAML: nesting too deep"]
     except yaml.YAMLError as exc:
-        return None, [json_error or f"plan: malformed YAML: {' '.join(str(exc).split())}"]
+        return None, [f"plan: malformed YAML: {' '.join(str(exc).split())}"]
     except Exception as exc:  # noqa: BLE001 - e.g. unhashable keys raise TypeError inside PyYAML
-        return None, [json_error or f"plan: malformed YAML: {type(exc).__name__}: {exc}"]
+        return None, [f"plan: malformed YAML: {type(exc).__name__}: {exc}"]
     if len(docs) != 1:
-        return None, [json_error or f"plan: expected one YAML document, found {len(docs)}"]
+        return None, [f"plan: expected one YAML document, found {len(docs)}"]
     return docs[0], []
 
 

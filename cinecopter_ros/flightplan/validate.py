@@ -426,7 +426,7 @@ def check_plan(plan: FlightPlan, probs: Problems, profile=None, geofence: Option
             if d >= HOLD_DISTANCE:
                 probs.add(Place(i, "segment.hold"), f"only allowed on a hold leg (waypoints closer than "
                                                     f"{HOLD_DISTANCE:g} m); this leg is {d:.4g} m long")
-            elif a.type != "stop" or b.type != "stop":
+            elif None not in (a.type, b.type) and (a.type != "stop" or b.type != "stop"):
                 probs.add(Place(i, "segment.hold"), f"a hold leg needs waypoints {i - 1} and {i} both stop "
                                                     f"(they are {a.type} and {b.type})")
         elif d < HOLD_DISTANCE:
