@@ -146,11 +146,19 @@ class FlightController:
         self.w2_min = params.omega_min**2
         self.w2_max = params.omega_max**2
         self.max_acc = 0.95 * params.max_collective_acceleration()
+        # Yaw zero of the propeller inertia, u_r = (1 + tau_r s) v_r ((2.99), (2.105)): the reaction torque
+        # -J_p dw/dt z_P adds a derivative kick to every yaw torque step. The yaw torque command is pre-filtered by
+        # 1 / (1 + tau_r s) so that the rotors deliver the requested torque (exact inversion of a minimum-phase
+        # zero; the roll/pitch zeros of tilted rotors are right-half-plane and are left alone).
+        wh = params.hover_speed()
+        dw_per_vr = np.linalg.inv(2.0 * self.E * wh)[:, 3]
+        self.tau_yaw_zero = float(-params.rotor_inertia * (params.spin_axes[:, 2] @ dw_per_vr))
         self.reset()
 
     def reset(self):
         self.integral = np.zeros(3)
         self._last_R_des = None
+        self._yaw_torque = None
 
     # ------------------------------------------------------------------ pieces
     def _clamp_tilt(self, t):
@@ -242,6 +250,11 @@ class FlightController:
         h_rot = self.h_rotor_axes @ w
         alpha = g.k_rate * (om_cmd - om) + Rt_Rd @ omd_ff
         tau = self.J * alpha + np.cross(om, self.J * om + h_rot) + self.Cr * om
+        if self.tau_yaw_zero > 1e-6:
+            if self._yaw_torque is None:
+                self._yaw_torque = tau[2]
+            self._yaw_torque += (tau[2] - self._yaw_torque) * (1.0 - math.exp(-dt / self.tau_yaw_zero))
+            tau[2] = self._yaw_torque
 
         # ---- collective thrust along the actual body z, then the mixer
         thrust = self.m * float(t_cmd @ R[:, 2])

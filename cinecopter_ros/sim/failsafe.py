@@ -97,18 +97,23 @@ class SetpointGuard:
 
 
 class HeadingSelector:
-    """Heading source selection with a smooth, rate-limited transition (issue 5: "turns smoothly").
+    """Heading source selection with a smooth transition (issue 5: "turns smoothly (rate-limited)").
 
-    The output follows the chosen source exactly while it moves slower than `max_rate`; after a switch (camera
-    controller lost or back) or a jump it slews at `max_rate` until it has caught up.
+    The output follows the chosen source exactly while locked on it. After a switch (camera controller lost or
+    back) or a jump it slews with a bounded rate `max_rate` and a bounded angular acceleration `max_acceleration`
+    (a trapezoidal profile, so the yaw feedforward has no steps) until it has caught up, then locks again.
     """
 
-    def __init__(self, camera_timeout: float = 0.5, max_rate: float = math.radians(30.0)):
+    def __init__(self, camera_timeout: float = 0.5, max_rate: float = math.radians(30.0),
+                 max_acceleration: float = math.radians(60.0)):
         self.camera_timeout = float(camera_timeout)
         self.max_rate = float(max_rate)
+        self.max_acc = float(max_acceleration)
         self._cam = None  # (heading, rate, acc, stamp)
         self._sp = None  # (heading, rate, stamp)
         self.heading = None
+        self.rate = 0.0
+        self.locked = True
         self.source = "none"
 
     def submit_camera(self, heading: float, rate: float, acceleration: float, stamp: float) -> bool:
@@ -132,14 +137,24 @@ class HeadingSelector:
         else:
             target, rate, acc, src = fallback_heading, 0.0, 0.0, "hold"
         if self.heading is None:
-            self.heading = target
+            self.heading, self.rate = target, rate
+        if src != self.source and self.source != "none":
+            self.locked = False
         err = wrap_angle(target - self.heading)
-        step = self.max_rate * dt
-        if abs(err) <= step + abs(rate) * dt:
-            self.heading = target
-            out_rate, out_acc = rate, acc
-        else:
-            self.heading = wrap_angle(self.heading + math.copysign(step, err))
-            out_rate, out_acc = math.copysign(self.max_rate, err), 0.0
+        if self.locked and abs(err) > self.max_rate * dt + abs(rate) * dt + 1e-9:
+            self.locked = False  # the source jumped
         self.source = src
-        return self.heading, out_rate, out_acc, src
+        if self.locked:
+            self.heading, self.rate = target, rate
+            return target, rate, acc, src
+        # trapezoidal slew on the error, relative to the target's own motion
+        rel_rate = self.rate - rate
+        want = math.copysign(min(self.max_rate, math.sqrt(2 * self.max_acc * abs(err))), err)
+        dv = max(-self.max_acc * dt, min(self.max_acc * dt, want - rel_rate))
+        rel_rate += dv
+        self.rate = rate + rel_rate
+        self.heading = wrap_angle(self.heading + self.rate * dt)
+        if abs(wrap_angle(target - self.heading)) < 1e-3 and abs(rel_rate) < self.max_acc * dt * 1.5:
+            self.locked = True
+            self.heading, self.rate = target, rate
+        return self.heading, self.rate, acc + dv / dt, src
