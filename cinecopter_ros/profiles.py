@@ -191,4 +191,12 @@ def load_profile(name: Optional[str] = None, profile_dir: Union[str, Path, None]
         raise ProfileError(f"{path}: feasibility: thrust_min < g < thrust_max is required (3.8)")
     if profile.max_yaw_rate_deg_s >= profile.max_body_rate_deg_s:
         raise ProfileError(f"{path}: feasibility.max_yaw_rate_deg_s: must be below max_body_rate_deg_s (3.19)")
+    from cinecopter_ros.feasibility import DEFAULT_STYLE_LIMITS, feasibility_bounds
+
+    bounds = feasibility_bounds(profile)
+    for key in ("max_acceleration", "max_jerk", "max_snap"):
+        if getattr(bounds, key) < getattr(DEFAULT_STYLE_LIMITS, key):
+            # the contract promises that every profile can fly the default style bounds
+            raise ProfileError(f"{path}: feasibility: its {key} bound {getattr(bounds, key):.4g} is below the "
+                               f"default style bound {getattr(DEFAULT_STYLE_LIMITS, key):g}")
     return profile

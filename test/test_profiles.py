@@ -71,3 +71,6 @@ def test_bad_profiles_are_refused(tmp_path):
     (tmp_path / "yawfast.yaml").write_text(text.replace("max_yaw_rate_deg_s: 20", "max_yaw_rate_deg_s: 250"))
     with pytest.raises(ProfileError, match="max_yaw_rate_deg_s"):
         load_profile("yawfast", profile_dir=tmp_path)
+    (tmp_path / "weak.yaml").write_text(text.replace("max_body_rate_deg_s: 200", "max_body_rate_deg_s: 25"))
+    with pytest.raises(ProfileError, match="max_jerk bound 0.1.* is below the default style bound 0.3"):
+        load_profile("weak", profile_dir=tmp_path)

@@ -23,12 +23,23 @@ def unwrap_near(angle, reference):
 
 def continuous(angles, start_reference: float) -> np.ndarray:
     """Unwrap a sampled angle sequence: first sample nearest to ``start_reference``, then each nearest to the one
-    before; NaN samples (undefined reference) hold the previous value."""
-    out = np.empty(len(angles), dtype=float)
-    prev = float(start_reference)
-    for k, a in enumerate(np.asarray(angles, dtype=float)):
-        prev = prev if np.isnan(a) else float(unwrap_near(a, prev))
-        out[k] = prev
+    before (steps taken in (-180, 180]); NaN samples (undefined reference) hold the previous value."""
+    a = np.asarray(angles, dtype=float).copy()
+    if a.size == 0:
+        return a
+    valid = ~np.isnan(a)
+    if not valid.any():
+        return np.full(a.shape, float(start_reference))
+    # forward-fill the undefined samples (leading ones take the first defined value: they hold the reference)
+    idx = np.where(valid, np.arange(a.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    first = int(np.argmax(valid))
+    idx[:first] = first
+    a = a[idx]
+    steps = np.diff(a)
+    steps = steps - 360.0 * np.round(steps / 360.0)
+    out = np.concatenate([[float(unwrap_near(a[0], start_reference))], steps]).cumsum()
+    out[:first] = float(start_reference)
     return out
 
 

@@ -10,12 +10,13 @@ gimbal:
   axes: {yaw: digital, pitch: mechanical, roll: mechanical+digital}
   # Camera orientation relative to the body (FLU, pitch positive looks down). Pitch: Parrot's published
   # "-90 to +90 degrees" controllable tilt (180-degree tilt range). The mechanical roll range and the digital yaw
-  # margin are not published (thesis notes §4.7); the values below are our choices: +-35 deg of roll, enough to
-  # cancel the 30-degree ground-angle bound, and a +-10-degree EIS yaw margin.
+  # margin are not published (thesis notes §4.7); the values below are estimates, the same as anafi.physics.yaml
+  # (simulator): +-40 deg of roll, enough to cancel the 30-degree ground-angle bound, and a +-5-degree EIS yaw
+  # margin (the thesis' "small margin", §5.4.3).
   joint_limits_deg:
-    yaw: [-10, 10]
+    yaw: [-5, 5]
     pitch: [-90, 90]
-    roll: [-35, 35]
+    roll: [-40, 40]
 
 feasibility:
   # Same thesis limits as the Bebop 2 (§3.5.3; the ch. 4 ANAFI flight used the same planner): thrust [1.5, 25]
