@@ -417,3 +417,21 @@ def test_anafi_zoom_range_and_profile_dir(tmp_path):
                             "drone bebop2"]
     r = parse_and_validate(json.dumps(d), profile_dir=tmp_path)
     assert r.errors == ["drone: unknown drone profile 'bebop2' (known: none)"]
+
+
+def test_default_drone_is_configurable():
+    d = simple_plan()
+    d["waypoints"][1]["segment"]["camera"] = {"zoom": {"constant": 2.5}}
+    assert parse_and_validate(json.dumps(d), default_drone="anafi").drone == "anafi"
+    assert parse_and_validate(json.dumps(d)).errors[0].endswith("of drone bebop2")
+
+
+def test_limits_at_the_thesis_bounds_are_accepted():
+    d = simple_plan()
+    d["limits"] = {"max_acceleration": 4.905, "max_jerk": 4.455, "max_snap": 15}
+    r = parse_and_validate(json.dumps(d))
+    assert r.errors == []
+    assert (r.prepared.limits.max_acceleration, r.prepared.limits.max_jerk) == (4.905, 4.455)
+    d["limits"] = {"max_jerk": 4.456}
+    assert errors_of(d) == ["limits.max_jerk: 4.456 m/s^3 is above what drone bebop2 can fly (Proposition 2, (3.19): "
+                            "4.455 m/s^3)"]

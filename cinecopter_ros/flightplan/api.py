@@ -60,7 +60,7 @@ def _resolve_geofence(geofence) -> tuple[Optional[Geofence], Optional[str]]:
 
 
 def validate_data(data, *, profile_dir=None, geofence: Union[Geofence, dict, str, Path, None] = None,
-                  max_waypoints: int = DEFAULT_MAX_WAYPOINTS) -> ValidationResult:
+                  max_waypoints: int = DEFAULT_MAX_WAYPOINTS, default_drone: Optional[str] = None) -> ValidationResult:
     """Validate and preprocess already-parsed plan data (mappings as produced by YAML/JSON); never raises."""
     probs = Problems()
     try:
@@ -69,7 +69,8 @@ def validate_data(data, *, profile_dir=None, geofence: Union[Geofence, dict, str
             return ValidationResult(None, probs.messages)
         plan = built.plan
         profile = None
-        drone = plan.drone if isinstance(plan.drone, str) else (DEFAULT_DRONE if plan.drone is None else None)
+        fallback = default_drone or DEFAULT_DRONE
+        drone = plan.drone if isinstance(plan.drone, str) else (fallback if plan.drone is None else None)
         if drone is not None:
             try:
                 profile = load_profile(drone, profile_dir)
@@ -92,18 +93,20 @@ def validate_data(data, *, profile_dir=None, geofence: Union[Geofence, dict, str
 
 def parse_and_validate(text: Union[str, bytes], *, profile_dir=None,
                        geofence: Union[Geofence, dict, str, Path, None] = None,
-                       max_waypoints: int = DEFAULT_MAX_WAYPOINTS) -> ValidationResult:
+                       max_waypoints: int = DEFAULT_MAX_WAYPOINTS,
+                       default_drone: Optional[str] = None) -> ValidationResult:
     """Parse plan text (YAML or JSON, at most 1 MiB), validate it (interfaces.md §1) and preprocess it (§3.2).
 
     ``profile_dir``: directory of the drone profiles (default: config/drones of the source tree or install);
     ``geofence``: a Geofence, a mapping {z_min, z_max, horizontal_radius}, a YAML file path, or None for
-    config/geofence.yaml (defaults z in [0, 120] m, 1000 m around waypoint 0); ``max_waypoints``: limit on N+1.
-    Never raises.
+    config/geofence.yaml (defaults z in [0, 120] m, 1000 m around waypoint 0); ``max_waypoints``: limit on N+1;
+    ``default_drone``: profile for plans without ``drone`` (default bebop2). Never raises.
     """
     data, errors = parse_text(text)
     if errors:
         return ValidationResult(None, errors)
-    return validate_data(data, profile_dir=profile_dir, geofence=geofence, max_waypoints=max_waypoints)
+    return validate_data(data, profile_dir=profile_dir, geofence=geofence, max_waypoints=max_waypoints,
+                         default_drone=default_drone)
 
 
 def load(text: Union[str, bytes], **kwargs) -> FlightPlan:

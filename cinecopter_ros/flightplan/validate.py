@@ -474,6 +474,7 @@ def _check_profile_rules(plan: FlightPlan, probs: Problems, profile) -> None:
                   ("max_snap", bounds.max_snap, "m/s^4", "the profile's snap bound"))
         for key, bound, unit, why in checks:
             v = getattr(plan.limits, key)
-            if v is not None and v > bound:
+            # a relative tolerance of 1e-6 accepts the rounded thesis values (4.905, 4.455) at the bound itself
+            if v is not None and v > bound * (1.0 + 1e-6):
                 probs.add(Place(None, f"limits.{key}"), f"{v:g} {unit} is above what drone {profile.name} can fly "
                                                          f"({why}: {bound:.4g} {unit})")
