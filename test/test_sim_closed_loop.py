@@ -164,3 +164,23 @@ def test_controller_refuses_non_finite_input():
     sim = Simulator(BEBOP, home=(0, 0, 5))
     with pytest.raises(ValueError, match="non-finite"):
         ctl.update(sim.x, FlatSetpoint.hover([np.nan, 0, 0]), 0.0)
+
+
+def test_tracking_survives_a_model_mismatch_between_autopilot_and_airframe():
+    # the autopilot's nominal model is the physics file; the "real" drone is 5 % heavier, 20 % more inertia,
+    # 50 % more drag and 10 % less rotor torque (the thesis stresses coefficients vary between units, §2.4.2)
+    real = BEBOP.with_changes(mass=BEBOP.mass * 1.05, inertia=BEBOP.inertia * 1.2,
+                              drag_translational=BEBOP.drag_translational * 1.5, k_torque=BEBOP.k_torque * 0.9)
+    c = Circle(center=(0, 0, 5), radius=4.0, speed=2.0, ramp=4.0)
+    sp, psi, _, _ = c.at(0.0)
+    sim = Simulator(real, home=sp.position, yaw=psi, autopilot_params=BEBOP)
+    pe, tde = [], []
+    for _ in range(2000):
+        t = sim.time
+        sp, psi, r, _ = c.at(t)
+        sim.autopilot.submit_flat_setpoint(sp, t)
+        sim.autopilot.submit_setpoint_heading(psi, r, t)
+        out = sim.step(0.01)
+        pe.append(out.control.position_error)
+        tde.append(out.control.thrust_direction_error)
+    assert max(pe) < 0.15 and max(tde) < 0.25

@@ -112,3 +112,17 @@ def test_step_shows_initial_inverse_response_only_with_tilted_rotors():
     assert th_v4[-1] > 0 and th_x4[-1] > 0  # both pitch up in the end
     assert th_v4.min() < -1e-3 * th_v4[-1]  # V4: starts the wrong way (non-minimum phase)
     assert th_x4.min() > -1e-9  # X4: never goes the wrong way
+
+
+def test_v_angle_effects_on_required_rotor_increments_match_section_2_6_3():
+    """Thesis §2.6.3 (Bebop-like parameters): at 10 deg the yaw increments are (at least) halved, pitch and z
+    increments < 5 % above X4; ~10 % above X4 at 20 deg. Steady-state increments = columns of B_{v->w}."""
+    def increments(p):
+        Bvw = L.mix_matrix(p)
+        return np.abs(Bvw).max(axis=0)  # per decoupled input (v_w, v_p, v_q, v_r)
+
+    x4 = increments(cfg("X4", 0))
+    v10, v20 = increments(cfg("V4", 10)), increments(cfg("V4", 20))
+    assert v10[3] / x4[3] <= 0.5
+    assert 1.0 < v10[0] / x4[0] < 1.05 and 1.0 < v10[2] / x4[2] < 1.05
+    assert 1.05 < v20[2] / x4[2] < 1.15

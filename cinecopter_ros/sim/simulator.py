@@ -67,16 +67,18 @@ class Simulator:
         wind: a WindModel (default: no wind).
         zoom_range: (zoom_min, zoom_max) of the profile.
         autopilot_config: dict overriding `params.extra['autopilot']`.
+        autopilot_params: the autopilot's nominal model if it should differ from the true one (robustness tests).
     """
 
     def __init__(self, params: QuadrotorParams, home=(0.0, 0.0, 0.0), yaw: float = 0.0, wind: WindModel | None = None,
-                 zoom_range=(1.0, 3.0), autopilot_config: dict | None = None, physics_rate_hz: float = 200.0):
+                 zoom_range=(1.0, 3.0), autopilot_config: dict | None = None, physics_rate_hz: float = 200.0,
+                 autopilot_params: QuadrotorParams | None = None):
         self.params = params
         self.model = Quadrotor(params, min_rate_hz=physics_rate_hz)
         self.x = hover_state_at(home, yaw, params)
         self.time = 0.0
         self.wind = wind or WindModel()
-        self.autopilot = Autopilot(params, autopilot_config)
+        self.autopilot = Autopilot(autopilot_params or params, autopilot_config)
         self.autopilot.submit_flat_setpoint(FlatSetpoint.hover(home), 0.0)
         self.autopilot.submit_setpoint_heading(yaw, 0.0, 0.0)
         self.gimbal = make_gimbal(params.extra.get("gimbal"))
