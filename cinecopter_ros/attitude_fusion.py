@@ -97,3 +97,13 @@ def zyx_angles(R) -> tuple[float, float, float]:
 def ground_angle(R) -> float:
     """Ground angle alpha (rad): angle between the body vertical and the world vertical (thesis (2.15))."""
     return math.acos(max(-1.0, min(1.0, float(np.asarray(R)[2, 2]))))
+
+
+def camera_relative_angles(drone_attitude, camera_orientation) -> tuple[float, float, float]:
+    """Gimbal angles (yaw, pitch, roll) of the camera relative to the drone body (notes §4.7, [inferred]).
+
+    R_D->C = R_D^T R_W->C, decomposed intrinsic Z-Y'-X'' in FLU (+ pitch looks down, + roll = right side down):
+    the joints `gimbal_yaw`, `gimbal_pitch`, `gimbal_roll` of `/gimbal/command` and `/gimbal/joint_states`.
+    Both arguments are 3x3 matrices mapping their body frame (FLU) to ENU.
+    """
+    return zyx_angles(np.asarray(drone_attitude, dtype=float).T @ np.asarray(camera_orientation, dtype=float))

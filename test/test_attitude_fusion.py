@@ -74,3 +74,13 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(FusionError, match="method"):
         fuse_attitude([0, 0, 1], 0.0, "method3")
     assert np.allclose(fuse_attitude([0.1, 0.2, 1], 0.3, "method2"), fuse_attitude([0.1, 0.2, 1], 0.3, FIXED_YAW))
+
+
+def test_camera_relative_angles_are_the_gimbal_joints():
+    from cinecopter_ros.attitude_fusion import camera_relative_angles
+
+    drone = fuse_attitude([0.2, -0.1, 1.0], 0.5, FIXED_YAW)
+    cam = Rotation.from_euler("ZYX", [0.5, 0.3, 0.0]).as_matrix()  # heading 0.5, 0.3 rad down, level
+    yaw, pitch, roll = camera_relative_angles(drone, cam)
+    np.testing.assert_allclose(drone @ Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix(), cam, atol=1e-12)
+    assert camera_relative_angles(cam, cam) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
