@@ -139,3 +139,9 @@ def test_prepared_limits_come_from_the_plan():
     r = run(plan(((10, 0, 2), "stop", SEG), limits={"max_jerk": 0.5}))
     lim = r.prepared.limits
     assert (lim.max_acceleration, lim.max_jerk, lim.max_snap) == (1.0, 0.5, 0.5)
+
+
+def test_hold_only_plan():
+    r = run(plan(((0, 0, 2), "stop", {"hold": 4, "camera": {"yaw": {"ramp": {"target": 360, "rate": 30}}}})))
+    assert r.prepared.subplans() == [(0, 1)]
+    assert r.prepared.legs[0].hold == pytest.approx(18.0)  # 360 deg at the 20 deg/s camera / yaw-rate bound

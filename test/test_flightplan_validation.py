@@ -435,3 +435,14 @@ def test_limits_at_the_thesis_bounds_are_accepted():
     d["limits"] = {"max_jerk": 4.456}
     assert errors_of(d) == ["limits.max_jerk: 4.456 m/s^3 is above what drone bebop2 can fly (Proposition 2, (3.19): "
                             "4.455 m/s^3)"]
+
+
+def test_core_imports_no_rclpy():
+    import subprocess
+    import sys
+
+    code = ("import sys, cinecopter_ros.flightplan.api, cinecopter_ros.camera.speed_cap, cinecopter_ros.profiles, "
+            "cinecopter_ros.feasibility; print('rclpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60,
+                         env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    assert out.stdout.strip() == "False", out.stderr
