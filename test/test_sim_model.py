@@ -66,10 +66,8 @@ def test_reaction_and_gyroscopic_torques_of_appendix_b():
     x2[13] += 100.0
     x2[10] = 1.0
     d_gyro = model.derivative(x2, x2[13:17], np.zeros(3))[10:13]
-    x3 = x2.copy()
-    x3[10] = 0.0
-    no_rate = Quadrotor(p, gyroscopic=False)
-    d_plain = no_rate.derivative(x2, x2[13:17], np.zeros(3))[10:13]
+    no_gyro = Quadrotor(p, gyroscopic=False)
+    d_plain = no_gyro.derivative(x2, x2[13:17], np.zeros(3))[10:13]
     h = p.rotor_inertia * (p.spin_axes.T @ x2[13:17])
     np.testing.assert_allclose((d_gyro - d_plain) * p.inertia, -np.cross([1.0, 0, 0], h), rtol=1e-9, atol=1e-15)
 

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from cinecopter_ros.frames import R_FRD_FLU, R_NED_ENU
 from cinecopter_ros.sim.params import G, QuadrotorParams
-from cinecopter_ros.sim.quadrotor import STATE_SIZE, Quadrotor, matrix_to_quat, quat_to_matrix
+from cinecopter_ros.sim.quadrotor import STATE_SIZE, Quadrotor, matrix_to_quat
 
 N_X = 17
 N_U = 4
