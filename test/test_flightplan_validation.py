@@ -209,7 +209,7 @@ CASES = [
     ("name-pattern", _set(ROOTD, "name", "my plan!"), "name: must match [A-Za-z0-9_.-]{1,64}, got a string ('my plan!')"),
     ("name-too-long", _set(ROOTD, "name", "a" * 65), "name: must match [A-Za-z0-9_.-]{1,64}"),
     ("name-empty", _set(ROOTD, "name", ""), "name: must match [A-Za-z0-9_.-]{1,64}"),
-    ("name-number", _set(ROOTD, "name", 12), "name: must match [A-Za-z0-9_.-]{1,64}, got a int"),
+    ("name-number", _set(ROOTD, "name", 12), "name: must match [A-Za-z0-9_.-]{1,64}, got a number (12)"),
     ("frame-not-map", _set(ROOTD, "frame", "odom"), "frame: must be 'map' (ENU, the only frame in v1)"),
     ("unknown-drone", _set(ROOTD, "drone", "mavic3"), "drone: unknown drone profile 'mavic3' (known: anafi, bebop2"),
     ("drone-path-traversal", _set(ROOTD, "drone", "../plans/example1"), "drone: invalid drone profile name"),

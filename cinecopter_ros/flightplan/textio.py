@@ -85,6 +85,7 @@ def parse_text(text: Union[str, bytes]) -> tuple[Optional[Any], list[str]]:
     size = len(text.encode("utf-8", errors="surrogatepass"))
     if size > MAX_PLAN_BYTES:
         return None, [f"plan: file is {size} bytes, over the 1 MiB limit ({MAX_PLAN_BYTES} bytes)"]
+    text = text[1:] if text.startswith("\ufeff") else text  # a UTF-8 byte-order mark is not content
     if not text.strip():
         return None, ["plan: empty document"]
     if _looks_like_json(text):

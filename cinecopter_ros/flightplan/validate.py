@@ -88,7 +88,10 @@ def _describe(value: Any) -> str:
         return "a mapping"
     if isinstance(value, list):
         return "a list"
-    return f"a {type(value).__name__}"
+    if isinstance(value, (int, float)):
+        return f"a number ({value!r})"
+    kind = type(value).__name__
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}"
 
 
 def _mapping(value: Any, place: Place, probs: Problems, allowed: tuple, required: tuple = ()) -> Optional[dict]:
