@@ -141,7 +141,8 @@ def brake_to_rest_piece(gamma, limits, speed: float, k: int, n: int, L: int):
 # -- method 8 (§4.6.3) ------------------------------------------------------------------------------------------------
 
 def smooth_nonuniform(layout: PieceLayout, waypoints, gamma1, speeds, corridor_radii, sphere_radii, limits,
-                      n_corr: int = 16, eps_corr: float = 1e-3, timeout_s: float = 5.0, shrink: float = 0.02):
+                      n_corr: int = 16, eps_corr: float = 1e-3, timeout_s: float = 5.0, shrink: float = 0.02,
+                      dtau_min: float = 0.05):
     """Method 8: (pieces, dtaus) or None if a stage fails.
 
     Stage 1 (4.85), l = 1: unit knot steps make the reconstruction linear; minimise ½ΣΣ‖p^(1)_{i,j}‖² (4.78) with the
@@ -208,11 +209,14 @@ def smooth_nonuniform(layout: PieceLayout, waypoints, gamma1, speeds, corridor_r
             lbg += [0.0] * 3
             ubg += [0.0] * 3
     nlp = ca.nlpsol("init_steps", "ipopt", {"x": T, "f": ca.sum1(T), "g": ca.vertcat(*g)},
-                    dict(opts, **{"ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-12}))
-    res = nlp(x0=np.full(N * lay.n_steps, c), lbx=1e-3, lbg=np.array(lbg), ubg=np.array(ubg))
-    if not nlp.stats().get("success", False):
-        return None
+                    dict(opts, **{"ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-12, "show_eval_warnings": False}))
+    res = nlp(x0=np.full(N * lay.n_steps, max(c, dtau_min)), lbx=dtau_min, lbg=np.array(lbg), ubg=np.array(ubg))
     t = np.asarray(res["x"]).ravel()
+    residual = np.max(np.abs(np.asarray(res["g"]).ravel()[np.isfinite(lbg)])) if N > 1 else 0.0
+    if not nlp.stats().get("success", False) or residual > 1e-10:
+        # (4.88) has 3·L equalities per connection for n−k+1 steps per piece: often over-determined, so stage 2
+        # may fail; the common uniform step (method 4) is feasible by construction.
+        t = np.full(N * lay.n_steps, max(c, dtau_min))
     return fixed, [t[i * lay.n_steps:(i + 1) * lay.n_steps] for i in range(N)]
 
 

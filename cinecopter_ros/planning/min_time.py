@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .bspline import derivative_control_points
-from .corridor import corridor_inequalities
+from .corridor import corridor_inequalities, lateral_basis
 from .bspline import _cumulative, _window
 from .piecewise import PieceLayout, fixed_end, reconstruct, start_control_points, unpack
 
@@ -39,6 +39,8 @@ class NLPSettings:
     derivative_margin: float = 1e-6  # relative tightening of every derivative bound
     ipopt_tol: float = 1e-8
     max_iter: int = 3000
+    mu_strategy: str = "adaptive"  # IPOPT barrier update
+    corridor_shape: str = "prism"  # "prism": inscribed n_corr-gon (4.54), linear; "cylinder": exact, quadratic
     lifted: bool = True  # solve the lifted form (derivative control points as auxiliary variables)
 
 
@@ -83,7 +85,7 @@ class MinTimeNLP:
         N, L = lay.N, lay.L
         nrow = s.n_corr + 2
         sizes = [("W", 3 * (N + 1)), ("G", 3 * (L + 1)), ("nu", N), ("r", N + 1), ("lim", 3),
-                 ("Lam", N * nrow * 3), ("lam", N * nrow)]
+                 ("Lam", N * nrow * 3), ("lam", N * nrow), ("E", 6 * N), ("rc", N)]
         offsets, off = {}, 0
         for name, size in sizes:
             offsets[name] = (off, off + size)
@@ -112,10 +114,16 @@ class MinTimeNLP:
             lams.append(lam)
         put("Lam", np.concatenate(Lams))
         put("lam", np.concatenate(lams))
+        basis = []
+        for i in range(lay.N):
+            u = (W[:, i + 1] - W[:, i]) / np.linalg.norm(W[:, i + 1] - W[:, i])
+            basis += list(lateral_basis(u))
+        put("E", np.stack(basis, axis=1))
+        put("rc", sub.corridor_radii)
         return p
 
     # -- symbolic problem -----------------------------------------------------------------------------------------
-    def _constraints(self, X, pieces, ders, W, nu, rad, lim, Lam_all, lam_all):
+    def _constraints(self, X, pieces, ders, W, nu, rad, lim, Lam_all, lam_all, E, rc):
         """Inequalities of (4.49) on the given (symbolic) position and derivative control points."""
         lay, s = self.layout, self.settings
         nrow = s.n_corr + 2
@@ -123,14 +131,23 @@ class MinTimeNLP:
         for i, P in enumerate(pieces):
             Lam = ca.reshape(Lam_all[i * nrow * 3:(i + 1) * nrow * 3], nrow, 3)
             lam = lam_all[i * nrow:(i + 1) * nrow]
-            tighten = ca.vertcat(0, 0, ca.DM.ones(s.n_corr, 1) * s.corridor_margin)
+            tighten = ca.DM.ones(nrow, 1) * s.corridor_margin  # longitudinal too: ε_corr > margin keeps 180° turns feasible
             for j in range(P.shape[1]):
                 col = P[:, j]
                 if not ca.depends_on(col, X):
                     continue  # a waypoint: always inside its corridor
-                g.append(ca.mtimes(Lam, col) - lam + tighten)
-                ubg += [0.0] * nrow
-                kinds += [f"corridor:{i + 1}"] * nrow
+                if s.corridor_shape == "prism":
+                    g.append(ca.mtimes(Lam, col) - lam + tighten)
+                    ubg += [0.0] * nrow
+                    kinds += [f"corridor:{i + 1}"] * nrow
+                else:  # exact cylinder: longitudinal rows of (4.57) and one convex quadratic lateral row
+                    g.append(ca.mtimes(Lam[:2, :], col) - lam[:2] + tighten[:2])
+                    rel = col - W[:, i]
+                    lat = ca.vertcat(ca.dot(E[:, 2 * i], rel), ca.dot(E[:, 2 * i + 1], rel))
+                    r_eff = rc[i] - s.corridor_margin
+                    g.append((ca.dot(lat, lat) - r_eff * r_eff) / (rc[i] * rc[i]))
+                    ubg += [0.0] * 3
+                    kinds += [f"corridor:{i + 1}"] * 3
             if lay.end_types[i] == "sphere":
                 r_eff = rad[i + 1] - s.sphere_margin
                 diff = P[:, -1] - W[:, i + 1]
@@ -165,12 +182,13 @@ class MinTimeNLP:
         G = ca.reshape(par("G"), 3, L + 1)
         nu, rad, lim = par("nu"), par("r"), par("lim")
         Lam_all, lam_all = par("Lam"), par("lam")
+        E, rc = ca.reshape(par("E"), 3, 2 * N), par("rc")
 
         # Compact form (the thesis' (4.48)): the reference for checking any point and for the output.
         dtaus, reduced = unpack(lay, X)
         pieces = reconstruct(lay, dtaus, reduced, W, G)
         ders = [[derivative_control_points(P, dtaus[i], k, l) for l in range(1, k + 1)] for i, P in enumerate(pieces)]
-        g, ubg, kinds = self._constraints(X, pieces, ders, W, nu, rad, lim, Lam_all, lam_all)
+        g, ubg, kinds = self._constraints(X, pieces, ders, W, nu, rad, lim, Lam_all, lam_all, E, rc)
         self.ubg_compact = np.array(ubg, dtype=float)
         self.kinds = kinds
         self.g_function = ca.Function("g", [X, Pm], [ca.vertcat(*g)])
@@ -213,7 +231,7 @@ class MinTimeNLP:
                 gamma = ca.horzcat(P[:, n], *[dl[l - 1][:, n - l] for l in range(1, L + 1)])
             Z = ca.vertcat(*lifted)
             XZ = ca.vertcat(X, Z)
-            gl, ubl, _ = self._constraints(XZ, pieces_l, ders_l, W, nu, rad, lim, Lam_all, lam_all)
+            gl, ubl, _ = self._constraints(XZ, pieces_l, ders_l, W, nu, rad, lim, Lam_all, lam_all, E, rc)
             E = ca.vertcat(*eqs)
             self._nlp = {"x": XZ, "p": Pm, "f": cost, "g": ca.vertcat(E, *gl)}
             self.lbg = np.concatenate((np.zeros(E.numel()), np.full(len(ubl), -np.inf)))
@@ -237,7 +255,7 @@ class MinTimeNLP:
                 "ipopt.constr_viol_tol": 1e-9,
                 "ipopt.max_iter": self.settings.max_iter,
                 "ipopt.max_wall_time": float(timeout_s),
-                "ipopt.mu_strategy": "adaptive",
+                "ipopt.mu_strategy": self.settings.mu_strategy,
                 "error_on_fail": False,
             }
             self._solvers[key] = ca.nlpsol("min_time", "ipopt", self._nlp, opts)

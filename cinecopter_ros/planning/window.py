@@ -60,7 +60,7 @@ def solve_window(layout: PieceLayout, sub: SubProblem, options: BSplineOptions, 
             try:
                 sm = smooth_nonuniform(layout, sub.waypoints, sub.gamma1, sub.speeds, sub.corridor_radii,
                                        sub.sphere_radii, _Limits(sub), options.n_corr, sub.eps_corr,
-                                       timeout_s=options.timeout_s)
+                                       timeout_s=options.timeout_s, dtau_min=options.dtau_min)
             except (RuntimeError, ValueError) as exc:  # CasADi reports numerical trouble as RuntimeError
                 sm = None
                 notes.append(f"method 8 initialization failed: {exc}")
