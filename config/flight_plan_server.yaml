@@ -5,4 +5,4 @@ flight_plan_server:
     geofence:
       z_min: 0.0           # m, ENU, over the ground
       z_max: 120.0         # m
-      horizontal: 1000.0   # m from waypoint 0
+      horizontal_radius: 1000.0   # m from waypoint 0

@@ -123,18 +123,24 @@ class RosClient:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)
 
-    def call(self, srv_type, name: str, request, timeout: float = 20.0):
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f"service {name} not available within {timeout} s")
-            future = client.call_async(request)
-            self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-            if not future.done():
-                raise TimeoutError(f"service {name} did not answer within {timeout} s")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+    def call(self, srv_type, name: str, request, timeout: float = 20.0, retry_every: float | None = None):
+        """Call a service; with ``retry_every`` (idempotent requests only) resend when no answer comes in time,
+        which a restarted server needs: discovery may still hold the dead server's endpoints for a while."""
+        deadline = time.monotonic() + timeout
+        while True:
+            client = self.node.create_client(srv_type, name)
+            try:
+                if not client.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic())):
+                    raise TimeoutError(f"service {name} not available within {timeout} s")
+                future = client.call_async(request)
+                wait = deadline - time.monotonic() if retry_every is None else retry_every
+                self.executor.spin_until_future_complete(future, timeout_sec=max(0.1, wait))
+                if future.done():
+                    return future.result()
+                if retry_every is None or time.monotonic() > deadline:
+                    raise TimeoutError(f"service {name} did not answer within {timeout} s")
+            finally:
+                self.node.destroy_client(client)
 
     def collect(self, msg_type, topic: str, qos, until, timeout: float = 20.0) -> list:
         """Subscribe and spin until ``until(messages)`` is true or ``timeout``; return the messages."""

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from cinecopter_ros.cli.rosclient import (EXIT_INVALID, EXIT_OK, EXIT_UNREACHABLE, Unreachable, call_service,
                                           client_node, fail)
-from cinecopter_ros.flightplan.api import MAX_FILE_BYTES, validate_text
+from cinecopter_ros.flightplan.api import parse_and_validate
+from cinecopter_ros.flightplan.textio import MAX_PLAN_BYTES as MAX_FILE_BYTES
 
 
 def add_parser(sub) -> None:
@@ -39,13 +40,8 @@ def add_parser(sub) -> None:
     a.add_argument("--json", action="store_true")
     a.set_defaults(func=cmd_activate)
 
-    try:
-        from cinecopter_ros.cli import trajectory
-    except ModuleNotFoundError as exc:
-        if exc.name != "cinecopter_ros.cli.trajectory":
-            raise
-    else:
-        trajectory.add_parser(psub)
+    from cinecopter_ros.cli import trajectory
+    trajectory.add_parser(psub)
 
 
 def read_plan_file(path: Path) -> tuple[str | None, str | None]:
@@ -68,7 +64,7 @@ def cmd_validate(args) -> int:
     if error:
         errors, warnings = [error], []
     else:
-        result = validate_text(text)
+        result = parse_and_validate(text)
         errors, warnings = result.errors, result.warnings
     for line in errors:
         print(f"error: {line}", file=sys.stderr)

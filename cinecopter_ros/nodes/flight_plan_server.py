@@ -14,7 +14,8 @@ from visualization_msgs.msg import MarkerArray
 
 from cinecopter_msgs.msg import FlightPlan
 from cinecopter_msgs.srv import ActivateFlightPlan, GetFlightPlan, ListFlightPlans, SubmitFlightPlan
-from cinecopter_ros.flightplan.api import MAX_FILE_BYTES, validate_text
+from cinecopter_ros.flightplan.api import parse_and_validate
+from cinecopter_ros.flightplan.textio import MAX_PLAN_BYTES as MAX_FILE_BYTES
 from cinecopter_ros.flightplan.store import PlanStore, StoreError
 from cinecopter_ros.paths import run_dir
 from cinecopter_ros.ros.flightplan_msgs import plan_to_msg, plan_to_markers
@@ -30,7 +31,7 @@ class FlightPlanServer(Node):
         self.geofence = {
             "z_min": float(self.declare_parameter("geofence.z_min", 0.0).value),
             "z_max": float(self.declare_parameter("geofence.z_max", 120.0).value),
-            "horizontal": float(self.declare_parameter("geofence.horizontal", 1000.0).value),
+            "horizontal_radius": float(self.declare_parameter("geofence.horizontal_radius", 1000.0).value),
         }
         self.store = PlanStore.open(store_dir)
         self.active_pub = self.create_publisher(FlightPlan, "/flight_plan/active", LATCHED)
@@ -45,7 +46,7 @@ class FlightPlanServer(Node):
             self.publish_active()
 
     def _validate(self, text: str):
-        return validate_text(text, max_waypoints=self.max_waypoints, geofence=self.geofence)
+        return parse_and_validate(text, max_waypoints=self.max_waypoints, geofence=self.geofence)
 
     def _message_of(self, plan_id: str) -> FlightPlan | None:
         stored = self.store.get(plan_id)
@@ -62,6 +63,12 @@ class FlightPlanServer(Node):
         return msg
 
     def publish_active(self) -> None:
+        try:
+            self._publish_active()
+        except Exception as exc:  # the plan is stored and active; a display problem must not take the server down
+            self.get_logger().error(f"cannot publish the active plan: {type(exc).__name__}: {exc}")
+
+    def _publish_active(self) -> None:
         plan_id = self.store.active_plan_id
         msg = self._message_of(plan_id)
         if msg is None:

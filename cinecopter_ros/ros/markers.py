@@ -43,7 +43,8 @@ def plan_markers(positions: np.ndarray, types: list[str], radii: list[float], co
         m = base("waypoints", i, Marker.SPHERE)
         m.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
         m.scale.x = m.scale.y = m.scale.z = 0.2
-        m.color = ColorRGBA(*map(float, _COLORS.get(kind, (1.0, 1.0, 1.0, 1.0))))
+        r, g, b, a = map(float, _COLORS.get(kind, (1.0, 1.0, 1.0, 1.0)))
+        m.color = ColorRGBA(r=r, g=g, b=b, a=a)
         out.markers.append(m)
         if kind == "sphere" and r > 0:
             s = base("spheres", i, Marker.SPHERE)
