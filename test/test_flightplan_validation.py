@@ -446,3 +446,40 @@ def test_core_imports_no_rclpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60,
                          env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_random_mutations_never_raise_and_accepted_plans_are_sane():
+    import math
+    import random
+
+    bases = [yaml.safe_load(p.read_text()) for p in PLANS]
+    values = [None, True, 0, -1, 1e308, float("nan"), float("inf"), "x", [], {}, [1, 2, 3], "smooth", "tangent",
+              {"constant": 5}, {"ramp": {"target": 1e6, "rate": 1e-9}}, {"poi": {"point": [1e308, 0, 0]}},
+              {"vertigo": {"point": [0, 0, 2]}}, {"plane": {"max_roll": 90, "gain": 1e9}}, 0.049, "stop", "lock"]
+
+    def paths(o, p=()):
+        yield p
+        items = o.items() if isinstance(o, dict) else enumerate(o) if isinstance(o, list) else ()
+        for k, v in items:
+            yield from paths(v, p + (k,))
+
+    rng = random.Random(7)
+    accepted = 0
+    for _ in range(400):
+        d = copy.deepcopy(rng.choice(bases))
+        for _ in range(rng.randint(1, 2)):
+            p = rng.choice([q for q in paths(d) if q])
+            parent = d
+            for k in p[:-1]:
+                parent = parent[k]
+            parent[p[-1]] = copy.deepcopy(rng.choice(values))
+        r = parse_and_validate(json.dumps(d) if rng.random() < 0.5 else yaml.safe_dump(d))
+        assert not any("internal error" in e for e in r.errors), r.errors
+        assert r.valid == (r.plan is not None) == (r.prepared is not None)
+        if r.valid:
+            accepted += 1
+            for leg in r.prepared.legs:
+                assert (leg.hold > 0 and math.isfinite(leg.hold)) if leg.hold else (leg.speed > 0 and math.isfinite(leg.speed))
+        else:
+            assert r.errors
+    assert 10 < accepted < 400

@@ -171,6 +171,11 @@ def camera_needs(positions: Sequence, cameras: Sequence, start: dict, camera_rat
     ``cameras[i]`` is the CameraSpec of leg i (index 0 ignored, None = no camera block); ``start`` maps each axis
     to its value at w0 (start_camera with defaults); rates in deg/s. Returns legs 1..N in order.
     """
+    with np.errstate(over="ignore", invalid="ignore"):  # far POIs give inf/NaN references: they hold the value
+        return _camera_needs(positions, cameras, start, camera_rate_deg_s, yaw_rate_deg_s, zoom_range)
+
+
+def _camera_needs(positions, cameras, start, camera_rate_deg_s, yaw_rate_deg_s, zoom_range):
     pos = [np.asarray(p, dtype=float) for p in positions]
     n = len(pos) - 1
     per_axis = {}
