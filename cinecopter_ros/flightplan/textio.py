@@ -109,16 +109,40 @@ def parse_text(text: Union[str, bytes]) -> tuple[Optional[Any], list[str]]:
 
 
 class _PlanDumper(yaml.SafeDumper):
-    """Block style for mappings, flow style for the short number lists (positions, points)."""
+    """Flow style for the small leaves (number lists, ``{poi: {point: [..]}}``, ``limits``), block for the rest."""
+
+
+def _is_number_list(x) -> bool:
+    return isinstance(x, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in x)
+
+
+def _depth(x) -> int:
+    """Nesting depth, scalars and number lists counting 0; other lists are never flow (inf)."""
+    if isinstance(x, dict):
+        return 1 + max((_depth(v) for v in x.values()), default=0)
+    if isinstance(x, list) and not _is_number_list(x):
+        return 99
+    return 0
+
+
+def _flow(d: dict) -> bool:
+    """Flow style for mappings at most two deep, and for single-key chains down to one (``{yaw: {ramp: {..}}}``)."""
+    if _depth(d) <= 2:
+        return True
+    return len(d) == 1 and isinstance(next(iter(d.values())), dict) and _flow(next(iter(d.values())))
 
 
 def _represent_list(dumper: yaml.SafeDumper, data: list):
-    flow = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in data)
-    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=_is_number_list(data))
+
+
+def _represent_dict(dumper: yaml.SafeDumper, data: dict):
+    return dumper.represent_mapping("tag:yaml.org,2002:map", data.items(), flow_style=_flow(data))
 
 
 _PlanDumper.add_representer(list, _represent_list)
-_PlanDumper.add_representer(KeyedDict, yaml.SafeDumper.represent_dict)
+_PlanDumper.add_representer(dict, _represent_dict)
+_PlanDumper.add_representer(KeyedDict, _represent_dict)
 
 
 def dump_text(data: Any, fmt: str = "yaml") -> str:
@@ -126,5 +150,5 @@ def dump_text(data: Any, fmt: str = "yaml") -> str:
     if fmt == "json":
         return json.dumps(data, indent=2, allow_nan=False) + "\n"
     if fmt == "yaml":
-        return yaml.dump(data, Dumper=_PlanDumper, sort_keys=False, allow_unicode=True, default_flow_style=False)
+        return yaml.dump(data, Dumper=_PlanDumper, sort_keys=False, allow_unicode=True, width=120)
     raise ValueError(f"unknown format {fmt!r} (yaml or json)")
