@@ -55,14 +55,17 @@ def bob_rest_to_rest(w_prev, w_next, nu: float, a_max: float, j_max: float):
 
 
 def insert_knots(P, dtau, k: int, n_target: int):
-    """de Boor knot insertion until the piece has n_target+1 control points (bisecting the longest knot step)."""
+    """de Boor knot insertion until the piece has n_target+1 control points (bisecting the second-longest step)."""
     P = np.asarray(P, dtype=float)
     dtau = np.asarray(dtau, dtype=float)
     spl = BSpline(knots_from_steps(dtau, k), P.T.copy(), k)
     while spl.c.shape[0] < n_target + 1:
         inner = spl.t[k:spl.c.shape[0] + 1]
         steps = np.diff(inner)
-        j = int(np.argmax(steps))
+        # Refine the acceleration/braking phases, not the cruise (the longest step): extra knots there let the
+        # optimiser shape the speed changes, which is where time is won.
+        order = np.argsort(-steps, kind="stable")
+        j = int(order[1]) if steps.size > 1 else int(order[0])
         spl = spl.insert_knot(inner[j] + 0.5 * steps[j])
     n = spl.c.shape[0] - 1
     new_steps = np.diff(spl.t[k:n + 2])

@@ -53,9 +53,10 @@ def solve_window(layout: PieceLayout, sub: SubProblem, options: BSplineOptions, 
     p = nlp.parameters(sub)
     notes = []
     init_name = "given"
+    rest_guess = None
     if guess is None:
         init_name = "bob"
-        guess = rest_to_rest_pieces(sub.waypoints, sub.speeds, _Limits(sub), layout)
+        guess = rest_guess = rest_to_rest_pieces(sub.waypoints, sub.speeds, _Limits(sub), layout)
         if options.initialization == "smooth" and layout.start_type == "stop":
             try:
                 sm = smooth_nonuniform(layout, sub.waypoints, sub.gamma1, sub.speeds, sub.corridor_radii,
@@ -79,7 +80,8 @@ def solve_window(layout: PieceLayout, sub: SubProblem, options: BSplineOptions, 
         notes.append(f"initial guess violates the NLP constraints by {v0:.3g}")
     out = nlp.solve(sub, x0, options.timeout_s)
     init_T = float(sum(np.sum(d) for d in dtaus0))
-    accepted = np.all(np.isfinite(out.x)) and out.max_violation <= ACCEPT_VIOLATION
+    # A point IPOPT did not certify (failure, time-out) is not used even if feasible: the fallback is returned.
+    accepted = out.success and np.all(np.isfinite(out.x)) and out.max_violation <= ACCEPT_VIOLATION
     if accepted:
         pieces = nlp.control_points(sub, out.x)
         dtaus = [np.asarray(out.x[i * layout.n_steps:(i + 1) * layout.n_steps]) for i in range(layout.N)]
@@ -89,6 +91,8 @@ def solve_window(layout: PieceLayout, sub: SubProblem, options: BSplineOptions, 
             notes.append("solver point slower than the initial guess")
     if not accepted:
         notes.append(f"solver point rejected ({out.status}, violation {out.max_violation:.3g})")
+        if rest_guess is not None:  # whole sub-plan: the time-scaled rest-to-rest trajectory is the fallback
+            pieces0, dtaus0 = rest_guess
         return WindowResult(list(pieces0), list(dtaus0), False, out.status, out.iterations, out.solve_time_s,
                             nlp.build_time_s, init_name, init_T, notes)
     return WindowResult(pieces, dtaus, True, out.status, out.iterations, out.solve_time_s, nlp.build_time_s,
