@@ -9,7 +9,10 @@ carry the bag time of their wall instant, at ``clock_hz`` in wall time.
 
 from __future__ import annotations
 
+import itertools
 import os
+import queue
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -107,6 +110,61 @@ class PlaybackBag:
                                   f"try 'cinecopter bag recover'") from None
 
 
+class ReadAhead:
+    """Iterate ``items`` from a reader thread, up to ``maxsize`` ahead: reading and decompressing a
+    chunk then overlaps the waits between messages instead of delaying the message that follows it.
+    The thread starts at construction, so the first chunk is being read before playback's clock starts."""
+
+    _DONE = object()
+
+    def __init__(self, items: Iterator, maxsize: int = 20000):
+        self._q: queue.Queue = queue.Queue(maxsize)
+        self._cancel = threading.Event()
+        self._items = items
+        self._thread = threading.Thread(target=self._work, name="bag-read-ahead", daemon=True)
+        self._thread.start()
+
+    def _put(self, item) -> bool:
+        while not self._cancel.is_set():
+            try:
+                self._q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _work(self) -> None:
+        try:
+            for item in self._items:
+                if not self._put(item):
+                    return
+            self._put(self._DONE)
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer and raised there
+            self._put(exc)
+
+    def __iter__(self) -> "ReadAhead":
+        return self
+
+    def __next__(self):
+        item = self._q.get()
+        if item is self._DONE:
+            self._q.put(item)  # stay exhausted
+            raise StopIteration
+        if isinstance(item, BaseException):
+            raise item
+        return item
+
+    def prefill(self, n: int, timeout: float = 1.0) -> None:
+        """Wait until ``n`` items are buffered (or the reader is done, or ``timeout``), so the start of
+        playback does not race the reader for the first chunks."""
+        end = time.monotonic() + timeout
+        while self._q.qsize() < n and self._thread.is_alive() and time.monotonic() < end:
+            time.sleep(0.002)
+
+    def close(self) -> None:
+        self._cancel.set()
+
+
 def wall_time(t_ns: int, t0_ns: int, w0: float, rate: float) -> float:
     """Wall instant (s) of bag time ``t_ns`` in a pass that maps bag time t0 to wall time w0."""
     return w0 + (t_ns - t0_ns) / 1e9 / rate
@@ -138,29 +196,55 @@ def play(bag: PlaybackBag, options: PlayOptions, publish: Callable[[str, bytes],
         delta = w - now()
         return delta <= 0 or not stop.wait(delta)
 
+    # The reader thread must not hold the interpreter for the default 5 ms when a message is due.
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(min(switch, 0.0005))
+    try:
+        return _play_passes(bag, options, publish, publish_clock, stop, report, t0, period, wait_until, now)
+    finally:
+        sys.setswitchinterval(switch)
+
+
+def _play_passes(bag, options, publish, publish_clock, stop, report, t0, period, wait_until, now):
     while True:
-        report.passes += 1
-        w0 = now()
-        next_tick = w0
-        for topic, t_ns, data in bag.messages(t0, list(report.published)):
-            due = wall_time(t_ns, t0, w0, options.rate)
-            while period is not None and next_tick <= due:
-                if not wait_until(next_tick):
-                    report.stopped = True
-                    return report
-                publish_clock(bag_time(next_tick, t0, w0, options.rate))
-                report.clock_ticks += 1
-                next_tick += period
-            if not wait_until(due):
-                report.stopped = True
+        messages = ReadAhead(bag.messages(t0, list(report.published)))
+        try:
+            messages.prefill(5000)
+            first = next(messages, None)
+            if first is None:
                 return report
-            lateness = now() - due
-            if lateness > report.max_lateness_s:
-                report.max_lateness_s = lateness
-            publish(topic, data)
-            report.published[topic] += 1
+            done = _play_pass(first, messages, options, publish, publish_clock, report, t0, period,
+                              wait_until, now)
+        finally:
+            messages.close()
+        if not done:
+            report.stopped = True
+            return report
         if period is not None:
             publish_clock(bag.end_ns)  # the pass ends at the bag's last instant
             report.clock_ticks += 1
         if not options.loop or stop.is_set():
             return report
+
+
+def _play_pass(first, rest, options, publish, publish_clock, report, t0, period, wait_until, now) -> bool:
+    """One pass over the bag; False if stopped."""
+    report.passes += 1
+    w0 = now()
+    next_tick = w0
+    for topic, t_ns, data in itertools.chain([first], rest):
+        due = wall_time(t_ns, t0, w0, options.rate)
+        while period is not None and next_tick <= due:
+            if not wait_until(next_tick):
+                return False
+            publish_clock(bag_time(next_tick, t0, w0, options.rate))
+            report.clock_ticks += 1
+            next_tick += period
+        if not wait_until(due):
+            return False
+        lateness = now() - due
+        if lateness > report.max_lateness_s:
+            report.max_lateness_s = lateness
+        publish(topic, data)
+        report.published[topic] += 1
+    return True

@@ -80,6 +80,57 @@ def serialized_metadata(*, file_name: str, topics: list[dict], start_ns: int, en
     return yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
 
 
+class _Sink:
+    """Output file with its own write buffer, so a failed write can drop the unwritten rest and the
+    file be cut back to the last flush (a BufferedWriter would retry the buffer at close)."""
+
+    def __init__(self, path: Path):
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._buf = bytearray()
+        self._pos = 0  # bytes handed to the OS
+
+    def write(self, data) -> int:
+        self._buf += data
+        if len(self._buf) >= 1 << 16:
+            self.flush()
+        return len(data)
+
+    def tell(self) -> int:
+        return self._pos + len(self._buf)
+
+    def flush(self) -> None:
+        view = memoryview(self._buf)
+        done = 0
+        try:
+            while done < len(view):
+                done += os.write(self._fd, view[done:])
+        finally:
+            view.release()
+            del self._buf[:done]
+            self._pos += done
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def abandon(self, size: int) -> None:
+        """Drop the buffer, cut the file to ``size`` bytes and close it (needs no free space)."""
+        self._buf.clear()
+        if self._fd < 0:
+            return
+        try:
+            os.ftruncate(self._fd, size)
+        finally:
+            os.close(self._fd)
+            self._fd = -1
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            self.flush()
+            os.fsync(self._fd)
+            os.close(self._fd)
+            self._fd = -1
+
+
 class BagWriter:
     """Writes one rosbag2-compatible MCAP file.
 
@@ -99,7 +150,7 @@ class BagWriter:
         if self.path.exists() and not overwrite:
             raise BagWriteError(f"{self.path}: exists already (choose another output or overwrite)")
         try:
-            self._file = open(self.path, "wb")
+            self._file = _Sink(self.path)
         except OSError as exc:
             raise BagWriteError(f"{self.path}: cannot create: {exc.strerror or exc}") from exc
         self.flush_interval = float(flush_interval)
@@ -234,8 +285,6 @@ class BagWriter:
             self._writer.flush()
             self._writer.add_metadata(METADATA_NAME, {"serialized_metadata": meta})
             self._writer.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
             self._file.close()
 
         self._guard(finish)
@@ -263,18 +312,10 @@ class BagWriter:
 
     def _fail(self, exc: OSError) -> None:
         # Drop the unwritten buffer and cut the file back to the last complete flush, so the data
-        # section stays a valid MCAP prefix (ftruncate needs no free space).
+        # section stays a valid MCAP prefix.
         try:
-            os.truncate(self._file.fileno(), self._good_offset)
+            self._file.abandon(self._good_offset)
         except OSError:
-            pass
-        try:
-            os.close(self._file.fileno())
-        except OSError:
-            pass
-        try:
-            self._file.close()
-        except (OSError, ValueError):
             pass
         written = self.message_count
         reason = exc.strerror or str(exc)
