@@ -223,6 +223,48 @@ def test_type_change_mid_recording_is_refused_with_a_warning(tmp_path, env):
         assert sum(1 for _ in reader.messages()) == 20
 
 
+SIM = textwrap.dedent("""
+    import time
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+    rclpy.init()
+    node = rclpy.create_node("sim_publisher")
+    clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+    data = node.create_publisher(Float64, "/test/sim_data", QoSProfile(depth=10))
+    end = time.time() + 30
+    while time.time() < end and data.get_subscription_count() == 0:
+        time.sleep(0.05)
+    c = Clock()
+    for i in range(150):               # sim time 1000.00 s .. 1001.49 s, 10 ms steps, paced at 100 Hz
+        c.clock.sec, c.clock.nanosec = divmod(1000_000_000_000 + i * 10_000_000, 1_000_000_000)
+        clock.publish(c)
+        time.sleep(0.005)
+        if i >= 20:
+            data.publish(Float64(data=float(i)))
+        time.sleep(0.005)
+    print("DONE", flush=True)
+    time.sleep(1.0)
+""")
+
+
+def test_log_time_is_simulation_time_under_use_sim_time(tmp_path, env):
+    out = tmp_path / "sim.mcap"
+    rec = _recorder(out, env, "topics:=[/test/sim_data,/clock]", "use_sim_time:=true")
+    sim = _start([PY, "-c", SIM], env)
+    _wait_line(sim, "DONE", timeout=60)
+    sim.wait(timeout=20)
+    code, _o, err = _stop(rec)
+    assert code == 0, err
+    with open(out, "rb") as f:
+        times = [m.log_time for _s, ch, m in make_reader(f).iter_messages() if ch.topic == "/test/sim_data"]
+    assert len(times) == 130
+    # stamped with the /clock time (1000 s ...), not the wall clock (~1.7e9 s)
+    assert all(1000e9 <= t <= 1001.5e9 for t in times), (times[0], times[-1])
+    assert times == sorted(times)
+
+
 def test_bad_parameters_exit_2_with_a_message(tmp_path, env):
     r = subprocess.run([PY, "-m", "cinecopter_ros.nodes.recorder_node", "--ros-args", "-p",
                         f"output:={tmp_path / 'x.mcap'}", "-p", "regex:=("], env=env, capture_output=True,
