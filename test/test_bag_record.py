@@ -215,7 +215,7 @@ def test_type_change_mid_recording_is_refused_with_a_warning(tmp_path, env):
                                                  "count": 20}], "rate": 50.0, "wait": 3.0, "linger": 1.0}, env)
     _wait_line(b, "DONE ")
     b.wait(timeout=20)
-    code, _o, err = _stop(rec)
+    code, _o, err = _stop(rec, signal.SIGTERM)  # SIGTERM finalizes like SIGINT
     assert code == 0, err
     assert "/test/changing: recorded as std_msgs/msg/String, now offered as std_msgs/msg/Int32" in err
     with AnyReader([out]) as reader:

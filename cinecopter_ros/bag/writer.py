@@ -148,7 +148,8 @@ class BagWriter:
             raise ValueError(f"chunk_size: {chunk_size!r}: must be >= 1024 bytes")
         self.path = Path(path)
         if self.path.exists() and not overwrite:
-            raise BagWriteError(f"{self.path}: exists already (choose another output or overwrite)")
+            raise BagWriteError(f"{self.path}: exists already (choose another output, or overwrite it: "
+                                f"--overwrite / overwrite:=true)")
         try:
             self._file = _Sink(self.path)
         except OSError as exc:
