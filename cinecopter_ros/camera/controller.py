@@ -1,0 +1,175 @@
+"""The camera controller core (no rclpy): references -> NMFC heading + smoothed pitch/roll/zoom -> camera command.
+
+Built once per (plan, trajectory): the references of the whole mission (:mod:`track`), the undersampled non-causal
+smoothing of pitch, roll and zoom (:mod:`smoothing`, §5.3.4) and the heading NMFC (:mod:`nmfc`) on the yaw virtual
+model identified from the drone's physics file (:mod:`virtual_model`). ``step(trajectory_time)`` is called once per
+control period (the 100 Hz flat setpoints): the NMFC previews the rate-limited yaw reference from the trajectory
+time on, so holding at one trajectory time (before the start, after the end) settles the camera still.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from cinecopter_ros.camera.mpc import MpcWeights
+from cinecopter_ros.camera.nmfc import HeadingNMFC
+from cinecopter_ros.camera.smoothing import DEFAULT_SIGMA, UndersampledSmoother
+from cinecopter_ros.camera.track import CameraReferenceTrack, camera_references
+from cinecopter_ros.camera.virtual_model import YawVirtualModel, identify_from_profile
+
+
+@dataclass
+class CameraControlConfig:
+    """What ``config/camera_mpc.yaml`` holds (written by scripts/tune_mpc.py), with the thesis' defaults."""
+
+    weights: MpcWeights = field(default_factory=MpcWeights)
+    control_period: float = 0.01  # Ts (s): one flat setpoint
+    T_mpc: float = 0.1  # s (thesis §5.3.5)
+    u_max: float = 3.0  # rad/s^2, bound (5.19) on the yaw action reference
+    hold: str = "foh"  # foh (thesis) or zoh (the rejected variant, for comparisons)
+    solver: str = "auto"  # auto | explicit | osqp
+    rate_reference: str = "derivative"  # r_ref, rdot_ref of the preview: derivatives of psi_ref, or zero
+    smoothing_sigma: float = DEFAULT_SIGMA  # s, non-causal low-pass of pitch/roll/zoom
+    rate_margin: float = 0.9  # the reference is rate-limited to this fraction of the camera rate
+    model: YawVirtualModel | None = None  # default: identified from the drone's physics file
+
+    @property
+    def K(self) -> int:
+        K = self.T_mpc / self.control_period
+        if abs(K - round(K)) > 1e-9 or round(K) < 1:
+            raise ValueError(f"T_mpc / control_period must be a positive integer, got {self.T_mpc}/{self.control_period}")
+        return int(round(K))
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "CameraControlConfig":
+        d = dict(d or {})
+        c = cls()
+        if "weights" in d:
+            c.weights = MpcWeights.from_dict(dict(d.pop("weights")))
+        if "model" in d:
+            m = d.pop("model")
+            c.model = YawVirtualModel(**{k: float(v) for k, v in dict(m).items()}) if m else None
+        for key in ("control_period", "T_mpc", "u_max", "smoothing_sigma", "rate_margin"):
+            if key in d:
+                v = d.pop(key)
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                    raise ValueError(f"camera_mpc.{key}: must be a finite number > 0, got {v!r}")
+                setattr(c, key, float(v))
+        for key in ("hold", "solver", "rate_reference"):
+            if key in d:
+                setattr(c, key, str(d.pop(key)))
+        d.pop("tuning", None)  # the tuning report, informative
+        if d:
+            raise ValueError(f"camera_mpc: unknown keys {sorted(d)}")
+        _ = c.K
+        return c
+
+    @classmethod
+    def from_yaml(cls, path) -> "CameraControlConfig":
+        with open(Path(path), encoding="utf-8") as f:
+            doc = yaml.safe_load(f) or {}
+        if not isinstance(doc, dict):
+            raise ValueError(f"{path}: must be a mapping")
+        return cls.from_dict(doc)
+
+
+@dataclass
+class CameraCommand:
+    """What the camera controller publishes for one control period (rad, rad/s, ENU / FLU)."""
+
+    heading: float
+    yaw_rate: float
+    yaw_acceleration: float
+    feedforward: float
+    yaw: float
+    pitch: float
+    roll: float
+    orientation: np.ndarray  # 3x3, camera FLU -> map
+    angular_velocity: np.ndarray  # (3,) rad/s in map
+    zoom: float
+    zoom_rate: float
+    solve_time: float
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def euler_rates_to_world(yaw, pitch, roll, yaw_rate, pitch_rate, roll_rate) -> np.ndarray:
+    """World angular velocity of R = Rz(yaw) Ry(pitch) Rx(roll): yaw_rate e_z + Rz p_rate e_y + Rz Ry r_rate e_x."""
+    Rz = _rz(yaw)
+    Rzy = Rz @ _ry(pitch)
+    return np.array([0.0, 0.0, yaw_rate]) + Rz[:, 1] * pitch_rate + Rzy[:, 0] * roll_rate
+
+
+class CameraController:
+    """Args: validated plan (FlightPlan), its trajectory, the DroneProfile, a CameraControlConfig, and the heading
+    the virtual model starts from (default: the reference's first value; a re-plan passes the current heading so
+    the camera moves on smoothly instead of jumping)."""
+
+    def __init__(self, plan, trajectory, profile, config: CameraControlConfig | None = None,
+                 initial_heading: float | None = None):
+        self.config = config or CameraControlConfig()
+        c = self.config
+        self.track: CameraReferenceTrack = camera_references(plan, trajectory, profile, c.control_period,
+                                                             c.rate_margin)
+        t = self.track.t
+        if initial_heading is not None and math.isfinite(initial_heading):
+            # the whole yaw reference by whole turns so that it starts on the nearest turn to the current heading
+            shift = 2 * math.pi * round((initial_heading - self.track.yaw[0]) / (2 * math.pi))
+            self.track.yaw = self.track.yaw + shift
+        start_heading = self.track.yaw[0] if initial_heading is None else float(initial_heading)
+        self.pitch = UndersampledSmoother(t, self.track.pitch, c.T_mpc, c.smoothing_sigma)
+        self.roll = UndersampledSmoother(t, self.track.roll, c.T_mpc, c.smoothing_sigma)
+        self.zoom = UndersampledSmoother(t, self.track.zoom, c.T_mpc, c.smoothing_sigma)
+        self.model = c.model or identify_from_profile(profile)
+        self.nmfc = HeadingNMFC(self.model, c.control_period, c.K, c.weights, c.u_max, c.hold, c.solver,
+                                start_heading, c.rate_reference)
+        self.duration = float(t[-1])
+        self.conditions = list(self.track.conditions)
+        self._yaw_t, self._yaw_v = t, self.track.yaw
+
+    def yaw_reference(self, times):
+        return np.interp(times, self._yaw_t, self._yaw_v)
+
+    def step(self, trajectory_time: float) -> CameraCommand:
+        tt = float(trajectory_time)
+        if not math.isfinite(tt):
+            raise ValueError(f"trajectory time must be finite, got {trajectory_time!r}")
+        h = self.nmfc.step(self.yaw_reference, tt)
+        pitch, roll = float(self.pitch(tt)), float(self.roll(tt))
+        moving = 0.0 <= tt < self.duration  # the smoothed rates are those of a reference that advances
+        p_rate = float(self.pitch.rate(tt)) if moving else 0.0
+        r_rate = float(self.roll.rate(tt)) if moving else 0.0
+        zoom = float(self.zoom(tt))
+        z_rate = float(self.zoom.rate(tt)) if moving else 0.0
+        R = _rz(h.heading) @ _ry(pitch) @ _rx(roll)
+        w = euler_rates_to_world(h.heading, pitch, roll, h.yaw_rate, p_rate, r_rate)
+        return CameraCommand(h.heading, h.yaw_rate, h.yaw_acceleration, h.feedforward, h.heading, pitch, roll, R, w,
+                             zoom, z_rate, h.solve_time)
+
+    def run(self, times) -> dict:
+        """Step through trajectory times (one per control period): arrays of the commands (tests, benchmarks)."""
+        cmds = [self.step(t) for t in times]
+        out = {k: np.array([getattr(c, k) for c in cmds]) for k in (
+            "heading", "yaw_rate", "yaw_acceleration", "feedforward", "pitch", "roll", "zoom", "zoom_rate",
+            "solve_time")}
+        out["angular_velocity"] = np.array([c.angular_velocity for c in cmds])
+        out["orientation"] = np.array([c.orientation for c in cmds])
+        out["t"] = np.asarray(times, float)
+        return out
