@@ -8,6 +8,11 @@
    inter-message gap with the bag's log_time gap (per topic): median, p95, p99, max error in ms.
 
 Usage: PYTHONPATH=. .venv/bin/python scripts/bench_bag.py [--seconds 30] [--rates 1000,10000]
+       [--executor events|single] [--depth N (recorder)] [--pub-depth N (publisher, contract: 10)]
+
+The machine is shared: the load average printed first matters. The recorder needs about a third of a
+core at 10 kHz; when other processes leave it less than that, it falls behind and its subscription
+histories overflow.
 """
 
 from __future__ import annotations
@@ -35,10 +40,10 @@ PUBLISHER = textwrap.dedent("""
     import rclpy
     from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64
-    topics, rate, seconds = json.loads(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+    topics, rate, seconds, depth = json.loads(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
-    pubs = [node.create_publisher(Float64, t, QoSProfile(depth=10)) for t in topics]
+    pubs = [node.create_publisher(Float64, t, QoSProfile(depth=depth)) for t in topics]
     end = time.time() + 60
     while time.time() < end and not all(p.get_subscription_count() > 0 for p in pubs):
         time.sleep(0.05)
@@ -112,12 +117,14 @@ def _cpu(proc: psutil.Process) -> float:
     return t.user + t.system
 
 
-def record_run(rate: float, seconds: float, ntopics: int, out: Path, env: dict, executor: str) -> dict:
+def record_run(rate: float, seconds: float, ntopics: int, out: Path, env: dict, executor: str,
+               depth: int, pub_depth: int) -> dict:
     topics = [f"/bench/t{i}" for i in range(ntopics)]
     rec = subprocess.Popen([PY, "-m", "cinecopter_ros.nodes.recorder_node", "--ros-args",
-                            "-p", f"output:={out}", "-p", "regex:=/bench/.*", "-p", f"executor:={executor}"],
+                            "-p", f"output:={out}", "-p", "regex:=/bench/.*", "-p", f"executor:={executor}",
+                            "-p", f"depth:={depth}"],
                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    pub = subprocess.Popen([PY, "-c", PUBLISHER, json.dumps(topics), str(rate), str(seconds)], env=env,
+    pub = subprocess.Popen([PY, "-c", PUBLISHER, json.dumps(topics), str(rate), str(seconds), str(pub_depth)], env=env,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     prec = psutil.Process(rec.pid)
     ppub = psutil.Process(pub.pid)
@@ -197,16 +204,21 @@ def main() -> int:
     ap.add_argument("--rates", default="1000,10000", help="total message rates, comma-separated")
     ap.add_argument("--topics", type=int, default=10)
     ap.add_argument("--executor", choices=["events", "single"], default="events")
+    ap.add_argument("--depth", type=int, default=1000, help="recorder subscription depth")
+    ap.add_argument("--pub-depth", type=int, default=10,
+                    help="publisher history depth (the contract's is 10)")
     ap.add_argument("--replay-seconds", type=float, default=10.0, help="bag seconds replayed for the gap check")
     args = ap.parse_args()
     env = _env()
     tmp = Path(tempfile.mkdtemp(prefix="bench_bag_"))
-    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; executor {args.executor}; "
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; executor {args.executor}, "
+          f"recorder depth {args.depth}, publisher depth {args.pub_depth}; "
           f"{args.topics} topics, std_msgs/Float64; {args.seconds:g} s per rate", flush=True)
     runs = []
     for rate in [float(r) for r in args.rates.split(",")]:
         out = tmp / f"bench_{int(rate)}.mcap"
-        runs.append((out, record_run(rate, args.seconds, args.topics, out, env, args.executor)))
+        runs.append((out, record_run(rate, args.seconds, args.topics, out, env, args.executor, args.depth,
+                                    args.pub_depth)))
         r = runs[-1][1]
         print(f"  {int(rate)} Hz done: published {r['published']}, recorded {r['recorded']}", flush=True)
     print()

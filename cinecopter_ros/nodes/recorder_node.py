@@ -9,7 +9,9 @@ time under ``use_sim_time``) and finalizes the file on SIGINT/SIGTERM (or after 
 Parameters (``--ros-args -p name:=value`` or ``--params-file``):
   output (string, required), topics (string[]; empty = all), regex, exclude (strings, full-match),
   include_hidden (bool), compression (zstd|lz4|none), chunk_size (bytes), flush_interval (s, default 1),
-  poll_interval (s, default 0.1), duration (s, 0 = until signalled), executor (events|single).
+  poll_interval (s, default 0.1), duration (s, 0 = until signalled), executor (events|single),
+  depth (the subscriptions' history depth, default 1000: matching ignores it, a deep history absorbs
+  bursts while Python is busy), overwrite (bool).
 Exit codes: 0 ok, 1 write failure (disk full...), 2 bad parameters.
 """
 
@@ -28,7 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.recorder import Recorder, TopicSelector
-from cinecopter_ros.bag.ros_qos import profile_from_rclpy, subscription_qos
+from cinecopter_ros.bag.ros_qos import RECORDER_DEPTH, profile_from_rclpy, subscription_qos
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.bag.writer import BagWriter
@@ -47,6 +49,7 @@ _PARAMS = {
     "poll_interval": (Parameter.Type.DOUBLE, 0.1),
     "duration": (Parameter.Type.DOUBLE, 0.0),
     "executor": (Parameter.Type.STRING, "events"),
+    "depth": (Parameter.Type.INTEGER, RECORDER_DEPTH),
     "overwrite": (Parameter.Type.BOOL, False),
 }
 
@@ -66,6 +69,8 @@ class RecorderNode(Node):
             raise ValueError("output: required (path of the .mcap file to write)")
         if p["poll_interval"] <= 0:
             raise ValueError(f"poll_interval: {p['poll_interval']!r}: must be > 0 s")
+        if p["depth"] < 1:
+            raise ValueError(f"depth: {p['depth']!r}: must be >= 1")
         if p["executor"] not in ("events", "single"):
             raise ValueError(f"executor: {p['executor']!r}: expected events or single")
         self.params = p
@@ -113,7 +118,7 @@ class RecorderNode(Node):
             if channel is None:
                 continue
             self._subs[topic] = self.create_subscription(
-                cls, topic, self._callback(channel, topic), subscription_qos(offers), raw=True)
+                cls, topic, self._callback(channel, topic), subscription_qos(offers, int(self.params["depth"])), raw=True)
             self.get_logger().info(
                 f"recording {topic} [{msgtype}] ({offers[0]['reliability']}, {offers[0]['durability']})")
 
