@@ -32,7 +32,7 @@ DERIVATIVE_NAMES = ("speed", "acceleration", "jerk", "snap")
 class NLPSettings:
     """What shapes the NLP besides the layout. Margins keep the returned point strictly inside (solver tolerance)."""
 
-    n_corr: int = 16
+    n_corr: int = 8
     dtau_min: float = 1e-3
     corridor_margin: float = 1e-6  # m, lateral prism tightening
     sphere_margin: float = 1e-6  # m
@@ -40,6 +40,7 @@ class NLPSettings:
     ipopt_tol: float = 1e-8
     max_iter: int = 3000
     mu_strategy: str = "adaptive"  # IPOPT barrier update
+    mu_init: float = 0.1  # IPOPT initial barrier parameter (smaller suits a start close to the optimum)
     corridor_shape: str = "prism"  # "prism": inscribed n_corr-gon (4.54), linear; "cylinder": exact, quadratic
     lifted: bool = True  # solve the lifted form (derivative control points as auxiliary variables)
 
@@ -256,6 +257,7 @@ class MinTimeNLP:
                 "ipopt.max_iter": self.settings.max_iter,
                 "ipopt.max_wall_time": float(timeout_s),
                 "ipopt.mu_strategy": self.settings.mu_strategy,
+                "ipopt.mu_init": self.settings.mu_init,
                 "error_on_fail": False,
             }
             self._solvers[key] = ca.nlpsol("min_time", "ipopt", self._nlp, opts)

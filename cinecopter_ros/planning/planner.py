@@ -36,6 +36,8 @@ class SubplanReport:
     solve_time_s: float = 0.0
     status: str = ""
     notes: list = field(default_factory=list)
+    step_times_s: list = field(default_factory=list)  # IPOPT wall time of each solve (horizon: one per step)
+    step_iterations: list = field(default_factory=list)
 
 
 @dataclass
@@ -146,13 +148,15 @@ def _solve_subplan(prepared, a, b, options):
         status = ",".join(sorted({s.status for s in hr.steps}))
         init = hr.steps[0].initial_duration if hr.steps else 0.0
         return hr.pieces, hr.dtaus, SubplanReport(a, b, kind, float(sum(np.sum(d) for d in hr.dtaus)), init, it, st,
-                                                  status, notes)
+                                                  status, notes, [s.solve_time_s for s in hr.steps],
+                                                  [s.iterations for s in hr.steps])
     layout = PieceLayout("stop", types, options.degree, options.n, options.continuity)
     res = solve_window(layout, sub, options)
     kind = "solved" if res.solved else "fallback"
     notes = list(res.notes) + [f"initialization {res.initialization}"]
     return res.pieces, res.dtaus, SubplanReport(a, b, kind, res.duration, res.initial_duration, res.iterations,
-                                                res.solve_time_s, res.status, notes)
+                                                res.solve_time_s, res.status, notes, [res.solve_time_s],
+                                                [res.iterations])
 
 
 def _fallback_subplan(prepared, a, b, options):

@@ -5,6 +5,7 @@ It uses only the Trajectory's own evaluation (scipy) and the PreparedPlan: none 
 * waypoint validation: stop (position and derivatives 1..L zero), lock (position), sphere (inside the ball at some
   time: the closest grid point or connection time), and the start w_0 at rest;
 * continuity of derivatives 0..L at every connection;
+* hold legs: the stationary piece stays on its waypoint at rest for exactly ``hold`` seconds;
 * derivative bounds: speed ≤ ν_i of the leg flown, ‖a‖ ≤ a_max, ‖j‖ ≤ j_max, ‖s‖ ≤ s_max.
 Corridor and bounds are checked on a dense grid **and**, for B-spline pieces, on the (derivative) control points,
 which by the convex hull property bound the whole curve. Margins are in SI units and positive when satisfied; for
@@ -94,10 +95,16 @@ def verify_trajectory(traj: Trajectory, prepared, continuity_order: int = 3, eps
         t = _grid(piece, samples_per_piece)
         where = f"leg {piece.segment}"
         # Derivative bounds: grid and derivative control points.
+        if hold:  # stationary piece: on its waypoint, at rest, for the whole hold
+            err = max(np.abs(piece.evaluate(t, 0) - w_prev).max(),
+                      *(np.abs(piece.evaluate(t, q)).max() for q in range(1, continuity_order + 1)))
+            rep._update("hold", eq_tol - err, where)
+            if abs((piece.t1 - piece.t0) - leg.hold) > 1e-9:
+                rep._update("hold", -abs((piece.t1 - piece.t0) - leg.hold), f"{where}: duration")
         for order, name in DERIVATIVES:
+            if hold and name == "speed":
+                continue  # ν = 0 there: the "hold" check covers it
             bound = float(leg.speed) if name == "speed" else bounds[name]
-            if hold:
-                bound = 0.0 if name == "speed" else bound
             vals = np.linalg.norm(piece.evaluate(t, order), axis=1)
             rep._update(f"{name}/grid", bound - vals.max(), f"{where}, t={t[int(np.argmax(vals))]:.3f}")
             cps = piece.derivative_control_points(order) if check_control_points else None

@@ -1,0 +1,390 @@
+"""Lower level of the bi-level optimisation: the polynomial coefficients for fixed durations (thesis (3.45)–(3.46),
+variant (3.39)–(3.41)).
+
+Decision vector x_C (3.40): for piece i and axis a, the degree-n coefficients in normalised time τ (Remark 9), at
+``x[(3i + a)(n+1) : (3i + a + 1)(n+1)]``. Every Δt-dependent matrix is a sum of Δt_i^e times a constant matrix
+(``basis``), which gives the derivatives with respect to the durations without any numerical differentiation.
+
+Constraints: stop (position, derivatives 1..L zero), lock (position + C^L), sphere (box around the waypoint + C^L,
+box half-side from ``BilevelOptions.box_half_side``), constrained start (position and derivatives 1..L imposed),
+corridors gridded on the checkpoints τ_j = j/(n_grid−1): 2 longitudinal and the linearised lateral constraints (the
+vector (ϱ − w_{i−1}) × u_i in a box centred on O; zero rows, along u_i, are dropped). Checkpoints whose position is
+imposed (a stop/lock end) carry no corridor row: there it is implied, and its longitudinal row would be active and
+linearly dependent on the equality.
+
+Solution: OSQP identifies the active inequalities; the QP's KKT system restricted to the equalities and that active
+set is then solved exactly (scipy sparse LU) and certified (primal feasible, multipliers ≥ 0). In ``auto`` mode the
+previous active set is tried first and OSQP is called only when the certificate fails, which on most SQP
+iterations saves the OSQP solve. The same factorised KKT matrix gives dx*/dΔt (implicit function theorem on the
+optimality conditions with the active set fixed) and, for the contouring variant, dJ*/dΔt by the envelope theorem.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from .basis import checkpoint_taus, derivative_row, gram
+from .options import BilevelOptions
+from .window import FIXED_POSITION, Window
+
+
+class LowerLevelError(RuntimeError):
+    """The QP could not be solved for these durations (numerical failure; the QP itself is always feasible)."""
+
+
+@dataclass
+class _Term:
+    piece: int
+    exponent: int
+    matrix: object  # sparse (rows, nx) for equalities, (nx, nx) for costs, or (nx,) vector / float
+
+
+@dataclass
+class LowerSolution:
+    x: np.ndarray  # (nx,)
+    dt: np.ndarray  # (N,)
+    lam: np.ndarray  # multipliers of the scaled equalities
+    mu: np.ndarray  # multipliers of the active inequalities (≥ 0)
+    active: np.ndarray  # indices of the active inequality rows
+    cost: float  # J_C (3.39)/(3.45) at x, unscaled, with its constant term u(Δt)
+    osqp_calls: int = 0
+    notes: list = field(default_factory=list)
+    _lu: object = None
+    _scales: tuple = ()
+
+    def coefficients(self, degree: int) -> np.ndarray:
+        """(N, 3, n+1) normalised-time coefficients."""
+        return self.x.reshape(len(self.dt), 3, degree + 1)
+
+
+def _block(piece: int, axis: int, n: int) -> slice:
+    s = (3 * piece + axis) * (n + 1)
+    return slice(s, s + n + 1)
+
+
+class LowerLevel:
+    """The QP of one window, assembled once; ``solve(dt)`` for each TOF vector the upper level tries."""
+
+    def __init__(self, window: Window, options: BilevelOptions):
+        self.w = window
+        self.o = options
+        self.n = options.degree
+        self.L = options.continuity
+        self.N = window.pieces
+        self.nx = 3 * self.N * (self.n + 1)
+        self._build_equalities()
+        self._build_inequalities()
+        self._build_cost()
+        self._active = np.zeros(0, dtype=int)
+        self._piece_index = {}
+
+    # ------------------------------------------------------------------ assembly
+    def _position_rows(self, piece: int, tau: float, order: int = 0):
+        """3 rows (one per axis) of ϱ_i^(order)(τ) in τ-derivatives (times Δt^−order in time)."""
+        m = derivative_row(tau, order, self.n)
+        rows = np.zeros((3, self.nx))
+        for a in range(3):
+            rows[a, _block(piece, a, self.n)] = m
+        return rows
+
+    def _build_equalities(self):
+        w, L = self.w, self.L
+        terms, rhs, order, pieces = [], [], [], []
+        row = 0
+
+        def add(blocks, b, l):
+            nonlocal row
+            for piece, exponent, mat in blocks:
+                M = sp.coo_matrix(mat)
+                terms.append((piece, exponent, M.row + row, M.col, M.data))
+            rhs.extend(b)
+            order.extend([l] * 3)
+            pieces.extend([tuple(p for p, _, _ in blocks)] * 3)
+            row += 3
+
+        W = w.waypoints
+        for i, typ in enumerate(w.types):
+            before, after = i - 1, i  # piece ending / starting at waypoint i (0-based pieces)
+            if typ in FIXED_POSITION:
+                if before >= 0:
+                    add([(before, 0, self._position_rows(before, 1.0))], W[i], 0)
+                if after < self.N:
+                    add([(after, 0, self._position_rows(after, 0.0))], W[i], 0)
+            if typ == "stop":
+                for l in range(1, L + 1):  # homogeneous: Δt^−l D c = 0 ⟺ D c = 0, no Δt
+                    if before >= 0:
+                        add([(before, 0, self._position_rows(before, 1.0, l))], np.zeros(3), 0)
+                    if after < self.N:
+                        add([(after, 0, self._position_rows(after, 0.0, l))], np.zeros(3), 0)
+            elif typ == "constrained":  # i == 0: Δt_1^−l D_l(0) c = κ^(l)
+                for l in range(1, L + 1):
+                    add([(0, -l, self._position_rows(0, 0.0, l))], np.asarray(w.start_derivatives[l - 1]), l)
+            elif typ in ("lock", "sphere") and 0 < i < self.N:
+                for l in range(0 if typ == "sphere" else 1, L + 1):
+                    add([(before, -l, self._position_rows(before, 1.0, l)),
+                         (after, -l, -self._position_rows(after, 0.0, l))], np.zeros(3), l)
+        self.m_eq = row
+        self.eq_terms = [_Term(p, e, sp.csr_matrix((d, (r, c)), shape=(row, self.nx))) for p, e, r, c, d in terms]
+        self.eq_rhs = np.asarray(rhs, dtype=float)
+        self.eq_order = np.asarray(order, dtype=int)
+        self.eq_pieces = pieces
+
+    def _build_inequalities(self):
+        w, o = self.w, self.o
+        rows, h, kinds = [], [], []
+        U = w.directions()
+        lengths = w.lengths()
+        taus = checkpoint_taus(o.checkpoints)
+        for i in range(self.N):
+            u = U[i]
+            cross = -np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])  # a × u = cross @ a
+            half = o.box_half_side(float(w.corridor_radii[i]))
+            w0 = w.waypoints[i]
+            for j, tau in enumerate(taus):
+                if (j == 0 and w.types[i] in FIXED_POSITION) or (j == len(taus) - 1 and w.types[i + 1] in FIXED_POSITION):
+                    continue
+                P = self._position_rows(i, tau)  # (3, nx): ϱ(τ) per axis
+                rows.append(-(u @ P)); h.append(-(u @ w0) + o.eps_corr); kinds.append(("corridor", i, j))
+                rows.append(u @ P); h.append(u @ w0 + lengths[i] + o.eps_corr); kinds.append(("corridor", i, j))
+                kept = []  # lateral rows in position space; parallel ones (e.g. legs in a coordinate plane) once
+                for k in range(3):
+                    nk = np.linalg.norm(cross[k])
+                    if nk < 1e-12 or any(abs(abs(cross[k] @ q) / (nk * np.linalg.norm(q)) - 1.0) < 1e-9 for q in kept):
+                        continue
+                    # Among parallel components keep the tightest: the one of largest norm.
+                    par = [cross[m] for m in range(3) if np.linalg.norm(cross[m]) > 1e-12 and
+                           abs(abs(cross[k] @ cross[m]) / (nk * np.linalg.norm(cross[m])) - 1.0) < 1e-9]
+                    ck = max(par, key=np.linalg.norm)
+                    kept.append(ck)
+                    r = ck @ P
+                    c = ck @ w0
+                    rows.append(r); h.append(half + c); kinds.append(("corridor", i, j))
+                    rows.append(-r); h.append(half - c); kinds.append(("corridor", i, j))
+        for i in range(1, self.N):
+            if w.types[i] != "sphere":
+                continue
+            half = o.box_half_side(float(w.radii[i]))
+            P = self._position_rows(i - 1, 1.0)
+            for a in range(3):
+                rows.append(P[a]); h.append(w.waypoints[i, a] + half); kinds.append(("sphere", i, a))
+                rows.append(-P[a]); h.append(-w.waypoints[i, a] + half); kinds.append(("sphere", i, a))
+        self.G = sp.csr_matrix(np.array(rows)) if rows else sp.csr_matrix((0, self.nx))
+        self.h = np.asarray(h, dtype=float)
+        self.ineq_kinds = kinds
+
+    def _build_cost(self):
+        """J_C = x^T H x + f^T x + u with H, f, u sums of Δt_i^e terms."""
+        n, w, o = self.n, self.w, self.o
+        self.cost_terms, self.lin_terms, self.const_terms = [], [], []
+
+        def axis_diag(piece, M, weight):
+            blk = sp.lil_matrix((self.nx, self.nx))
+            for a in range(3):
+                s = _block(piece, a, n)
+                blk[s, s] = weight * M
+            return sp.csr_matrix(blk)
+
+        for i in range(self.N):
+            if o.variant == "min_jerk":  # (3.45): ∫ ‖ϱ^(3)‖² dt = Δt^−5 Σ_a c_a^T G_3 c_a
+                self.cost_terms.append(_Term(i, -5, axis_diag(i, gram(3, n), 1.0)))
+                continue
+            mu = o.weights
+            for r, weight in ((2, mu.acceleration), (3, mu.jerk), (4, mu.snap)):
+                if weight > 0:
+                    self.cost_terms.append(_Term(i, 1 - 2 * r, axis_diag(i, gram(r, n), weight)))
+            U = w.directions()[i]
+            nu = float(w.speeds[i])
+            w0 = w.waypoints[i]
+            # Velocity error μ_v ∫ ‖ν u − ϱ'‖² dt = μ_v (ν² Δt − 2 ν u·(ϱ(1) − ϱ(0)) + Δt^−1 Σ c^T G_1 c)
+            self.cost_terms.append(_Term(i, -1, axis_diag(i, gram(1, n), mu.velocity)))
+            lin = np.zeros(self.nx)
+            dm = derivative_row(1.0, 0, n) - derivative_row(0.0, 0, n)
+            for a in range(3):
+                lin[_block(i, a, n)] += -2.0 * mu.velocity * nu * U[a] * dm
+            self.lin_terms.append(_Term(i, 0, lin))
+            self.const_terms.append(_Term(i, 1, mu.velocity * nu ** 2))
+            # Contouring μ_c ∫ ‖(ϱ − w_{i−1}) × u‖² dt = μ_c Δt ∫ (ϱ − w)^T P (ϱ − w) dτ, P = I − u u^T
+            Pm = np.eye(3) - np.outer(U, U)
+            G0 = gram(0, n)
+            blk = sp.lil_matrix((self.nx, self.nx))
+            for a in range(3):
+                for b in range(3):
+                    if abs(Pm[a, b]) > 0:
+                        blk[_block(i, a, n), _block(i, b, n)] = mu.contour * Pm[a, b] * G0
+            self.cost_terms.append(_Term(i, 1, sp.csr_matrix(blk)))
+            lin = np.zeros(self.nx)
+            Pw = Pm @ w0
+            for b in range(3):
+                lin[_block(i, b, n)] += -2.0 * mu.contour * Pw[b] * G0[0]
+            self.lin_terms.append(_Term(i, 1, lin))
+            self.const_terms.append(_Term(i, 1, mu.contour * float(w0 @ Pm @ w0)))
+
+    # ------------------------------------------------------------------ Δt-dependent matrices
+    def _flat(self, terms):
+        """Concatenate a term list once: entries (rows, cols, data) with their piece and exponent."""
+        key = id(terms)
+        if key not in self._piece_index:
+            rows, cols, data, piece, expo, scalars = [], [], [], [], [], []
+            for t in terms:
+                if np.isscalar(t.matrix):
+                    scalars.append((t.piece, t.exponent, float(t.matrix)))
+                    continue
+                if sp.issparse(t.matrix):
+                    M = sp.coo_matrix(t.matrix)
+                    r, c, d = M.row, M.col, M.data
+                else:
+                    v = np.asarray(t.matrix, dtype=float)
+                    c = np.flatnonzero(v)
+                    r, d = np.zeros_like(c), v[c]
+                rows.append(r); cols.append(c); data.append(d)
+                piece.append(np.full(d.size, t.piece)); expo.append(np.full(d.size, t.exponent))
+            cat = (lambda a, dtype: np.concatenate(a).astype(dtype) if a else np.zeros(0, dtype))
+            self._piece_index[key] = (cat(rows, int), cat(cols, int), cat(data, float), cat(piece, int),
+                                      cat(expo, float), scalars)
+        return self._piece_index[key]
+
+    def _sum(self, terms, dt, shape, deriv: int | None = None):
+        """Σ Δt_p^e M (deriv None) or its derivative with respect to Δt_deriv; returns (matrix or vector, scalar)."""
+        rows, cols, data, piece, expo, scalars = self._flat(terms)
+        dtp = dt[piece] if piece.size else np.zeros(0)
+        if deriv is None:
+            coef = dtp ** expo
+            scalar = sum(dt[p] ** e * v for p, e, v in scalars)
+        else:
+            coef = np.where(piece == deriv, expo * dtp ** (expo - 1.0), 0.0)
+            scalar = sum(e * dt[p] ** (e - 1) * v for p, e, v in scalars if p == deriv)
+        vals = data * coef
+        if len(shape) == 2:
+            return sp.csr_matrix((vals, (rows, cols)), shape=shape), scalar
+        return np.bincount(cols, weights=vals, minlength=shape[0]), scalar
+
+    def _scales(self, dt):
+        """Frozen scalings (objective s, equality rows σ): they do not change x*, so the sensitivities computed
+        with them held constant are exact; they only keep the KKT matrix well conditioned."""
+        H, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx))
+        s = 1.0 / max(float(abs(H).max()), 1e-300)
+        sigma = np.ones(self.m_eq)
+        for r in range(self.m_eq):
+            if self.eq_order[r] > 0:
+                sigma[r] = min(dt[p] for p in self.eq_pieces[r]) ** self.eq_order[r]
+        return s, sigma
+
+    def qp_matrices(self, dt):
+        """(P, q, E, e) unscaled: J = ½ x^T P x + q^T x + const, E x = e."""
+        H, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx))
+        f, _ = self._sum(self.lin_terms, dt, (self.nx,))
+        _, u = self._sum(self.const_terms, dt, (self.nx,))
+        E, _ = self._sum(self.eq_terms, dt, (self.m_eq, self.nx))
+        return 2.0 * H, f, E, self.eq_rhs, u
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, dt) -> LowerSolution:
+        dt = np.asarray(dt, dtype=float)
+        if dt.shape != (self.N,) or not np.all(np.isfinite(dt)) or np.any(dt <= 0):
+            raise LowerLevelError(f"durations must be {self.N} positive numbers, got {dt}")
+        P, q, E, e, u = self.qp_matrices(dt)
+        s, sigma = self._scales(dt)
+        Ps, qs, Es, es = s * P, s * q, sp.diags(sigma) @ E, sigma * e
+        notes, calls = [], 0
+        if self.o.lower_solver != "osqp":
+            sol = self._active_set(Ps, qs, Es, es, self._active)
+            if sol is not None:
+                return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
+        sol_osqp = self._osqp(Ps, qs, Es, es)
+        calls += 1
+        sol = self._active_set(Ps, qs, Es, es, sol_osqp)
+        if sol is None:
+            raise LowerLevelError("the active set found by OSQP could not be certified")
+        return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
+
+    def _finish(self, sol, dt, P, q, u, s, sigma, calls, notes):
+        x, lam, mu, active, lu = sol
+        self._active = active
+        cost = float(0.5 * x @ (P @ x) + q @ x + u)
+        return LowerSolution(x, dt.copy(), lam, mu, active, cost, calls, notes, lu, (s, sigma))
+
+    def _osqp(self, Ps, qs, Es, es) -> np.ndarray:
+        A = sp.vstack([Es, self.G]).tocsc()
+        lo = np.concatenate([es, np.full(self.G.shape[0], -np.inf)])
+        hi = np.concatenate([es, self.h])
+        prob = osqp.OSQP()
+        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=1e-9, eps_rel=1e-9,
+                   max_iter=50000, polish=True, adaptive_rho=True)
+        res = prob.solve(raise_error=False)
+        status = str(res.info.status).lower()
+        if "solved" not in status or res.x is None or not np.all(np.isfinite(res.x)):
+            raise LowerLevelError(f"OSQP: {res.info.status}")
+        y = res.y[self.m_eq:]
+        slack = self.h - self.G @ res.x
+        scale = 1.0 + np.abs(self.h)
+        strong = y > 1e-6 * max(1e-12, np.abs(y).max(initial=0.0))
+        return np.flatnonzero(strong & (slack < 1e-5 * scale))
+
+    def _active_set(self, Ps, qs, Es, es, active, rounds: int = 12):
+        """Solve the KKT system on ``active`` and refine it (add violated rows, drop negative multipliers) until
+        the KKT conditions hold; None if they do not within ``rounds``."""
+        active = np.unique(np.asarray(active, dtype=int))
+        tol_p = 1e-9 * (1.0 + np.abs(self.h))
+        for _ in range(rounds):
+            GA = self.G[active]
+            # −δI on the active block keeps K invertible if two active rows are (nearly) dependent.
+            reg = sp.diags(np.full(active.size, -1e-12)) if active.size else None
+            K = sp.bmat([[Ps, Es.T, GA.T], [Es, None, None], [GA, None, reg]], format="csc")
+            rhs = np.concatenate([-qs, es, self.h[active]])
+            try:
+                lu = splu(K)
+                z = lu.solve(rhs)
+            except RuntimeError:
+                return None
+            if not np.all(np.isfinite(z)):
+                return None
+            x = z[:self.nx]
+            lam = z[self.nx:self.nx + self.m_eq]
+            mu = z[self.nx + self.m_eq:]
+            excess = self.G @ x - self.h if self.G.shape[0] else np.zeros(0)
+            viol = excess > tol_p
+            neg = mu < -1e-9 * max(1.0, np.abs(mu).max(initial=0.0))
+            if not viol.any() and not neg.any():
+                return x, lam, mu, active, lu
+            # Add the most violated row of each checkpoint only: rows of one point are often parallel.
+            add = {}
+            for r in np.flatnonzero(viol):
+                key = self.ineq_kinds[r][:2] if self.ineq_kinds[r][0] == "sphere" else self.ineq_kinds[r]
+                if key not in add or excess[r] > excess[add[key]]:
+                    add[key] = r
+            active = np.unique(np.concatenate([active[~neg], np.array(list(add.values()), dtype=int)]))
+        return None
+
+    # ------------------------------------------------------------------ sensitivities
+    def sensitivity(self, sol: LowerSolution) -> np.ndarray:
+        """dx*/dΔt (nx, N) from the differentiated KKT system with the active set fixed."""
+        dt = sol.dt
+        s, sigma = sol._scales
+        nA = sol.active.size
+        R = np.zeros((self.nx + self.m_eq + nA, self.N))
+        for k in range(self.N):
+            dP, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx), deriv=k)
+            dq, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
+            dE, _ = self._sum(self.eq_terms, dt, (self.m_eq, self.nx), deriv=k)
+            dEs = sp.diags(sigma) @ dE
+            R[:self.nx, k] = -(s * 2.0 * (dP @ sol.x) + s * dq + dEs.T @ sol.lam)
+            R[self.nx:self.nx + self.m_eq, k] = -(dEs @ sol.x)
+        dz = sol._lu.solve(R)
+        return dz[:self.nx]
+
+    def cost_gradient(self, sol: LowerSolution) -> np.ndarray:
+        """dJ_C*/dΔt: envelope theorem, ∂/∂Δt of the Lagrangian at (x*, λ*) (the inequalities do not depend on Δt)."""
+        dt = sol.dt
+        s, sigma = sol._scales
+        g = np.zeros(self.N)
+        for k in range(self.N):
+            dH, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx), deriv=k)
+            df, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
+            _, du = self._sum(self.const_terms, dt, (self.nx,), deriv=k)
+            dE, _ = self._sum(self.eq_terms, dt, (self.m_eq, self.nx), deriv=k)
+            g[k] = sol.x @ (dH @ sol.x) + df @ sol.x + du + (sol.lam @ ((sp.diags(sigma) @ dE) @ sol.x)) / s
+        return g

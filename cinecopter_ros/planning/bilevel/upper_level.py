@@ -1,0 +1,213 @@
+"""Upper level: the durations (thesis (3.47)–(3.49), variant (3.42)–(3.44)), by SQP [Fletcher].
+
+min_Δt J(Δt) s.t. Δt ≥ ε and the checkpoint constraints g(Δt) ≤ 0 (``checkpoints``), where J = Σ Δt_i (3.47) for
+the retained method and J = J_C(Δt, C*(Δt)) (3.42) for the contouring variant.
+
+Gradients: dg/dΔt from the lower level's KKT sensitivities (implicit function theorem on the QP optimality
+conditions with its active set fixed), dJ_C*/dΔt by the envelope theorem. Chosen over finite differences because
+they cost one extra back-substitution with the already factorised KKT matrix per duration instead of N extra QP
+solves, and are exact where the active set does not change (finite differences straddle active-set changes and
+need a step tuned to the QP tolerance).
+
+Each iteration solves, with an active-set QP solver (CasADi qrqp), the ℓ∞-elastic QP in the relative step y (Δt ← Δt (1 + y)):
+    min ∇J·D y / F + ½ y D B D y / F + M t   s.t.  g + ∇g D y ≤ t, t ≥ 0, −ρ ≤ y ≤ ρ, Δt (1 + y) ≥ ε,
+with B a damped-BFGS (Powell) Lagrangian Hessian, ρ a trust radius and F = J(Δt_0) a scale. The step is accepted
+by a backtracking line search on the merit J/F + μ max(0, max g); a trial point where the lower level fails counts
+as infinitely bad (the step is halved), which is how an infeasible or failed lower level is handled. Limits:
+``max_iterations`` and ``timeout_s``; the best feasible iterate is kept.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .checkpoints import CheckpointConstraints
+from .lower_level import LowerLevel, LowerLevelError, LowerSolution
+
+
+@dataclass
+class SQPResult:
+    dt: np.ndarray
+    solution: LowerSolution | None
+    iterations: int
+    converged: bool
+    feasible: bool  # every checkpoint constraint holds (max g ≤ 0)
+    status: str
+    objective: float
+    max_violation: float
+    lower_solves: int = 0
+    osqp_calls: int = 0
+    history: list = field(default_factory=list)  # (objective, max violation) per accepted iterate
+
+
+class _Evaluator:
+    def __init__(self, lower: LowerLevel, cons: CheckpointConstraints, variant: str):
+        self.lower, self.cons, self.variant = lower, cons, variant
+        self.solves = 0
+        self.osqp = 0
+
+    def point(self, dt, jac: bool):
+        sol = self.lower.solve(dt)
+        self.solves += 1
+        self.osqp += sol.osqp_calls
+        n = self.lower.n
+        C = sol.coefficients(n)
+        dC = None
+        if jac:
+            dC = self.lower.sensitivity(sol).reshape(self.lower.N, 3, n + 1, self.lower.N)
+        vals = self.cons.evaluate(C, dt, dC)
+        if self.variant == "min_jerk":
+            f, gf = float(np.sum(dt)), np.ones_like(dt)
+        else:
+            f = sol.cost
+            gf = self.lower.cost_gradient(sol) if jac else None
+        return sol, vals, f, gf
+
+
+_QP_CACHE: dict = {}
+
+
+def _qp_solver(N: int, m: int):
+    """CasADi's qrqp (a primal-dual active-set QP solver) for the small SQP sub-problem: N + 1 variables and one row
+    per checkpoint constraint; exact active sets and multipliers, where OSQP (first order) needs thousands of
+    iterations at the accuracy the SQP needs."""
+    key = (N, m)
+    if key not in _QP_CACHE:
+        _QP_CACHE[key] = ca.conic("sqp_step", "highs", {"h": ca.Sparsity.dense(N + 1, N + 1),
+                                                        "a": ca.Sparsity.dense(m, N + 1)},
+                                  {"highs": {"output_flag": False}, "error_on_fail": False})
+    return _QP_CACHE[key]
+
+
+def _qp_step(gs, B, g, Js, rho, smin, F, M):
+    """ℓ∞-elastic SQP sub-problem in y = Δ log Δt: returns (y, elastic slack, constraint multipliers)."""
+    N, m = gs.size, g.size
+    H = np.zeros((N + 1, N + 1))
+    H[:N, :N] = 0.5 * (B + B.T) / F
+    H[N, N] = 1e-9  # the elastic slack has no curvature; a tiny one keeps H positive definite
+    A = np.hstack([Js, -np.ones((m, 1))])
+    solver = _qp_solver(N, m)
+    try:
+        res = solver(h=H, g=np.concatenate([gs / F, [M]]), a=A, lba=-np.inf * np.ones(m), uba=-g,
+                     lbx=np.concatenate([np.maximum(smin, -rho), [0.0]]), ubx=np.concatenate([np.full(N, rho), [np.inf]]))
+    except RuntimeError:
+        return None, None, None
+    if not solver.stats().get("success", False):
+        return None, None, None
+    x = np.asarray(res["x"]).ravel()
+    lam = np.asarray(res["lam_a"]).ravel()
+    if not np.all(np.isfinite(x)):
+        return None, None, None
+    return x[:N], max(0.0, float(x[N])), np.maximum(lam, 0.0)
+
+
+def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant: str = "min_jerk",
+                    eps_dt: float = 0.05, max_iterations: int = 100, timeout_s: float = 10.0,
+                    tol_feasibility: float = 1e-7, tol_step: float = 1e-6) -> SQPResult:
+    """SQP in s = log Δt (keeps Δt > 0 and makes the stretched constraints linear); see the module docstring."""
+    t_end = time.perf_counter() + timeout_s
+    ev = _Evaluator(lower, cons, variant)
+    dt = np.maximum(np.asarray(dt0, dtype=float), eps_dt)
+    try:
+        sol, vals, f, gf = ev.point(dt, True)
+    except LowerLevelError as exc:
+        return SQPResult(dt, None, 0, False, False, f"lower level failed at the initial guess: {exc}", np.nan,
+                         np.inf, ev.solves, ev.osqp)
+    F = max(abs(f), 1e-9)
+    # Hessian of J in log Δt: diag(Δt) for J = Σ Δt (exact at the start); |∂J/∂s| as a guess otherwise.
+    B = np.diag(np.maximum(np.abs(gf * dt), 1e-6 * F))
+    mu_pen, rho = 1.0, 1.0
+    best, history = None, []
+    status, converged, it = "iteration limit", False, 0
+
+    def merit(f_, viol_):
+        return f_ / F + mu_pen * viol_
+
+    for it in range(1, max_iterations + 1):
+        viol = vals.max_violation
+        history.append((f, viol))
+        if viol <= tol_feasibility and (best is None or f < best[2]):
+            best = (dt.copy(), sol, f, vals)
+        if time.perf_counter() > t_end:
+            status = "time limit"
+            break
+        gs, Js = gf * dt, vals.jac * dt[None, :]
+        y, t, lam = _qp_step(gs, B, vals.g, Js, rho, np.log(eps_dt / dt), F, max(10.0, 10.0 * mu_pen))
+        if y is None:
+            status = "QP sub-problem failed"
+            break
+        if np.max(np.abs(y)) <= tol_step:
+            converged = viol <= tol_feasibility
+            status = "converged" if converged else "stationary point of the infeasibility"
+            break
+        mu_pen = max(mu_pen, 1.1 * float(np.sum(lam)) + 1e-3)
+        slope = gs @ y / F + mu_pen * (t - viol)
+        phi0 = merit(f, viol)
+        alpha, accepted = 1.0, None
+        while alpha >= 1e-3:
+            trial = np.maximum(dt * np.exp(alpha * y), eps_dt)
+            try:
+                tsol, tvals, tf, tgf = ev.point(trial, True)
+            except LowerLevelError:
+                alpha *= 0.5
+                continue
+            tv = tvals.max_violation
+            if merit(tf, tv) <= phi0 + 1e-4 * alpha * min(slope, 0.0) or (tv <= tol_feasibility and tf <= f):
+                accepted = (trial, tsol, tvals, tf, tgf)
+                break
+            alpha *= 0.5
+        if accepted is None:
+            rho *= 0.25
+            if rho < 1e-6:
+                status = "line search failed"
+                break
+            continue
+        trial, tsol, tvals, tf, tgf = accepted
+        # Damped BFGS (Powell) on the Lagrangian gradient in log Δt, λ of the QP rescaled by F.
+        lam_true = lam * F
+        s_k = np.log(trial) - np.log(dt)
+        y_k = (tgf * trial + (tvals.jac * trial[None, :]).T @ lam_true) - (gs + Js.T @ lam_true)
+        Bs = B @ s_k
+        sBs = float(s_k @ Bs)
+        if sBs > 1e-300:
+            sy = float(s_k @ y_k)
+            theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
+            r = theta * y_k + (1.0 - theta) * Bs
+            sr = float(s_k @ r)
+            if sr > 1e-300:
+                B = B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / sr
+        rho = min(1.0, rho * 2.0) if alpha == 1.0 else rho
+        dt, sol, vals, f, gf = trial, tsol, tvals, tf, tgf
+    else:
+        it = max_iterations
+    viol = vals.max_violation
+    if viol <= tol_feasibility and (best is None or f <= best[2]):
+        best = (dt.copy(), sol, f, vals)
+    if best is not None:
+        bdt, bsol, bf, bvals = best
+        return SQPResult(bdt, bsol, it, converged, True, status, bf, bvals.max_violation, ev.solves, ev.osqp,
+                         history)
+    return SQPResult(dt, sol, it, False, False, status, f, viol, ev.solves, ev.osqp, history)
+
+
+def time_scale_until_feasible(lower: LowerLevel, cons: CheckpointConstraints, dt, max_rounds: int = 60):
+    """Stretch all durations by a common factor c ≥ 1 until every checkpoint constraint holds (g ≤ 0).
+
+    For the minimum-jerk QP a common factor leaves the normalised coefficients unchanged and divides the r-th
+    derivative by c^r, so c = exp(max g) is enough (g = log of the relative excess); with drag, wind or the
+    contouring cost the loop re-checks. Returns (dt, solution, values) or None."""
+    dt = np.asarray(dt, dtype=float).copy()
+    for _ in range(max_rounds):
+        try:
+            sol = lower.solve(dt)
+        except LowerLevelError:
+            dt *= 1.05
+            continue
+        vals = cons.evaluate(sol.coefficients(lower.n), dt)
+        if vals.max_violation <= 0.0:
+            return dt, sol, vals
+        dt *= np.exp(vals.max_violation) * (1.0 + 1e-9)
+    return None
