@@ -130,6 +130,7 @@ def _qos_short(profiles: list) -> str:
 
 def format_info(info: BagInfo) -> str:
     """Human-readable table, like ``ros2 bag info``."""
+    meta = f"version {info.rosbag2_metadata.get('version')}" if info.rosbag2_metadata else "absent"
     lines = [
         f"Files:             {info.path}",
         f"Bag size:          {info.size_bytes / 1e6:.3f} MB",
@@ -139,7 +140,7 @@ def format_info(info: BagInfo) -> str:
         f"End:               {info.end_ns / 1e9:.9f} s",
         f"Messages:          {info.message_count}",
         f"Chunks:            {info.chunk_count} ({', '.join(info.compression) or 'none'})",
-        f"rosbag2 metadata:  {'version ' + str(info.rosbag2_metadata.get('version')) if info.rosbag2_metadata else 'absent'}",
+        f"rosbag2 metadata:  {meta}",
         "Topics:",
     ]
     width = max([len(t.name) for t in info.topics] + [5])

@@ -94,7 +94,8 @@ class PlaybackBag:
     def end_ns(self) -> int:
         return self.info.end_ns
 
-    def messages(self, start_ns: int | None = None, topics: list | None = None) -> Iterator[tuple[str, int, bytes]]:
+    def messages(self, start_ns: int | None = None,
+                 topics: list | None = None) -> Iterator[tuple[str, int, bytes]]:
         """(topic, log_time ns, serialized data) in log-time order from ``start_ns``."""
         names = list(topics if topics is not None else self.topics)
         if not names:

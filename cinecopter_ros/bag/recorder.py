@@ -104,17 +104,17 @@ class Recorder:
         try:
             norm = normalize_type(msgtype)
         except UnknownMessageTypeError as exc:
-            return self._skip(topic, msgtype, str(exc))
+            return self.skip(topic, msgtype, str(exc))
         known = self._types.get(topic)
         if known is not None and known != norm:
-            return self._skip(topic, norm, str(TopicTypeChangedError(
+            return self.skip(topic, norm, str(TopicTypeChangedError(
                 f"topic {topic}: recorded as {known}, now offered as {norm}; messages of the new type "
                 f"are refused (one type per topic)")))
         try:
             channel = self.writer.add_topic(topic, norm, offered_qos_profiles=offered_qos_profiles,
                                             type_hash=type_hash)
         except UnknownMessageTypeError as exc:
-            return self._skip(topic, norm, f"topic {topic}: not recorded: {exc}")
+            return self.skip(topic, norm, f"topic {topic}: not recorded: {exc}")
         except BagWriteError as exc:
             self._fail(exc)
             return None
@@ -166,7 +166,8 @@ class Recorder:
         except BagWriteError as exc:
             self._fail(exc)
 
-    def _skip(self, topic: str, msgtype: str, reason: str) -> None:
+    def skip(self, topic: str, msgtype: str, reason: str) -> None:
+        """Leave a topic out (warned once per topic and type); returns None like a refused ``offer``."""
         self.stats.skipped_topics[topic] = reason
         if (topic, msgtype) not in self._warned:
             self._warned.add((topic, msgtype))

@@ -157,7 +157,8 @@ class BagWriter:
         self.flush_interval = float(flush_interval)
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._schemas: dict[str, int] = {}
-        self._topics: dict[str, dict] = {}  # topic -> {name, type, offered_qos_profiles, type_hash, count, channel}
+        # topic -> {name, type, offered_qos_profiles, type_hash, count, channel}
+        self._topics: dict[str, dict] = {}
         self._channels: dict[int, dict] = {}
         self._start_ns: int | None = None
         self._end_ns = 0

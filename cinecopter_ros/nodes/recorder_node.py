@@ -112,13 +112,13 @@ class RecorderNode(Node):
             try:
                 cls = message_class(msgtype)
             except UnknownMessageTypeError as exc:
-                self.recorder._skip(topic, msgtype, f"topic {topic}: not recorded: {exc}")
+                self.recorder.skip(topic, msgtype, f"topic {topic}: not recorded: {exc}")
                 continue
             channel = self.recorder.offer(topic, msgtype, offers, str(infos[0].topic_type_hash))
             if channel is None:
                 continue
-            self._subs[topic] = self.create_subscription(
-                cls, topic, self._callback(channel, topic), subscription_qos(offers, int(self.params["depth"])), raw=True)
+            qos = subscription_qos(offers, int(self.params["depth"]))
+            self._subs[topic] = self.create_subscription(cls, topic, self._callback(channel, topic), qos, raw=True)
             self.get_logger().info(
                 f"recording {topic} [{msgtype}] ({offers[0]['reliability']}, {offers[0]['durability']})")
 
