@@ -147,10 +147,13 @@ class BagWriter:
         if chunk_size < 1024:
             raise ValueError(f"chunk_size: {chunk_size!r}: must be >= 1024 bytes")
         self.path = Path(path)
+        if self.path.is_dir():
+            raise BagWriteError(f"{self.path}: is a directory, expected an .mcap file path")
         if self.path.exists() and not overwrite:
             raise BagWriteError(f"{self.path}: exists already (choose another output, or overwrite it: "
                                 f"--overwrite / overwrite:=true)")
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = _Sink(self.path)
         except OSError as exc:
             raise BagWriteError(f"{self.path}: cannot create: {exc.strerror or exc}") from exc

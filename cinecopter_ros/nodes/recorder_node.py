@@ -176,8 +176,12 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
                 from rclpy.executors import SingleThreadedExecutor
                 executor = SingleThreadedExecutor(context=context)
             executor.add_node(node)
-            while not stop.is_set() and context.ok():
-                executor.spin_once(timeout_sec=0.1)
+            try:
+                while not stop.is_set() and context.ok():
+                    executor.spin_once(timeout_sec=0.1)
+            finally:
+                executor.remove_node(node)
+                executor.shutdown()
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
