@@ -110,10 +110,13 @@ class LowerLevel:
         for i, typ in enumerate(w.types):
             before, after = i - 1, i  # piece ending / starting at waypoint i (0-based pieces)
             if typ in FIXED_POSITION:
+                pos = W[i]
+                if typ == "constrained" and w.start_position is not None:
+                    pos = np.asarray(w.start_position, dtype=float)
                 if before >= 0:
-                    add([(before, 0, self._position_rows(before, 1.0))], W[i], 0)
+                    add([(before, 0, self._position_rows(before, 1.0))], pos, 0)
                 if after < self.N:
-                    add([(after, 0, self._position_rows(after, 0.0))], W[i], 0)
+                    add([(after, 0, self._position_rows(after, 0.0))], pos, 0)
             if typ == "stop":
                 for l in range(1, L + 1):  # homogeneous: Δt^−l D c = 0 ⟺ D c = 0, no Δt
                     if before >= 0:
@@ -312,7 +315,8 @@ class LowerLevel:
         lo = np.concatenate([es, np.full(self.G.shape[0], -np.inf)])
         hi = np.concatenate([es, self.h])
         prob = osqp.OSQP()
-        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=1e-9, eps_rel=1e-9,
+        # Moderate accuracy is enough: OSQP only proposes the active set, which the KKT re-solve certifies.
+        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7,
                    max_iter=50000, polish=True, adaptive_rho=True)
         res = prob.solve(raise_error=False)
         status = str(res.info.status).lower()

@@ -12,7 +12,8 @@ FIXED_POSITION = ("stop", "lock", "constrained")  # types whose position the QP 
 class Window:
     """Waypoints (N+1, 3) ENU; ``types`` of the N+1 waypoints: stop | lock | sphere, and ``constrained`` for a first
     waypoint whose position and first L derivatives are imposed (the receding re-solve of §3.7.3, state κ);
-    ``start_derivatives`` (L, 3) are those derivatives (velocity, acceleration, ...). The last waypoint is stop.
+    ``start_position`` and ``start_derivatives`` (L, 3) are that state (position; velocity, acceleration, ...),
+    while ``waypoints[0]`` stays the plan's waypoint that defines the first corridor. The last waypoint is stop.
     ``legs`` are the 1-based leg indices of the plan flown by the pieces (for the published trajectory)."""
 
     waypoints: np.ndarray
@@ -22,6 +23,7 @@ class Window:
     speeds: np.ndarray  # (N,) ν_i
     legs: tuple
     start_derivatives: np.ndarray | None = None
+    start_position: np.ndarray | None = None  # κ for a constrained first waypoint (default: waypoints[0])
 
     @property
     def pieces(self) -> int:

@@ -1,0 +1,200 @@
+"""Entry point of the bi-level backend: ``plan(prepared, settings) -> PlannerOutcome`` (thesis ch. 3).
+
+Each stop-to-stop sub-plan is one window (or a receding waypoint horizon), a hold leg a stationary piece; the pieces
+are laid end to end. The trajectory is published with ``guarantee="checkpoints"``: every constraint holds at the
+10 checkpoints per piece, and ``dense_excess`` says how far gridding lets speed, acceleration and jerk exceed their
+bounds in between (exact suprema, ``dense``). ``dense_safe`` tightens the gridded bounds of the offending legs by
+the measured ratio and re-solves until the dense check passes. Nothing escapes as an exception: bad input or an
+infeasible plan gives ``trajectory=None`` with the reason; a failed SQP gives the flagged fallback.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+import traceback
+
+import numpy as np
+
+from cinecopter_ros.planning.trajectory import PolynomialPiece, Trajectory
+
+from .dense import DenseReport, dense_check
+from .options import BilevelOptions
+from .solve import InfeasibleWindow, hover_check, solve_receding
+from .window import Window
+
+
+def _backends():
+    # Imported late: planning.backends imports this module to register it.
+    from cinecopter_ros.planning import backends
+    return backends
+
+
+def PlannerOutcome(*args, **kwargs):  # noqa: N802 - stands for the dispatcher's dataclass
+    return _backends().PlannerOutcome(*args, **kwargs)
+
+
+def window_of(prepared, a: int, b: int) -> Window:
+    """The window of sub-plan waypoints a..b of a PreparedPlan (ends stop, interior lock/sphere)."""
+    wps = prepared.waypoints[a:b + 1]
+    legs = prepared.legs[a:b]
+    return Window(np.array([w.position for w in wps], dtype=float), tuple(w.type for w in wps),
+                  np.array([w.radius if w.type == "sphere" else 0.0 for w in wps], dtype=float),
+                  np.array([l.corridor_radius for l in legs], dtype=float),
+                  np.array([l.speed for l in legs], dtype=float), tuple(range(a + 1, b + 1)))
+
+
+def _hold_piece(position, t0: float, hold: float, leg: int, degree: int) -> PolynomialPiece:
+    c = np.zeros((degree + 1, 3))
+    c[0] = position
+    return PolynomialPiece(t0, t0 + hold, c, leg, kind="hold")
+
+
+def _check_prepared(prepared) -> list[str]:
+    try:
+        from cinecopter_ros.planning.planner import check_prepared
+    except ImportError:  # the B-spline planner absent: the bare minimum
+        if len(prepared.waypoints) < 2:
+            return ["a plan needs at least 2 waypoints"]
+        return []
+    return check_prepared(prepared)
+
+
+def _lower_bound(prepared) -> float:
+    try:
+        from cinecopter_ros.planning.planner import duration_lower_bound
+        return float(duration_lower_bound(prepared))
+    except Exception:  # noqa: BLE001 - informative figure only
+        return 0.0
+
+
+@dataclasses.dataclass
+class BilevelPlan:
+    """Everything the bench and the tests look at; ``outcome`` is what the dispatcher returns."""
+
+    outcome: object  # planning.backends.PlannerOutcome
+    dense: DenseReport | None = None
+    windows: list = dataclasses.field(default_factory=list)  # (first, last, HorizonResult)
+    dense_safe_rounds: int = 0
+    unsafe_duration_s: float = float("nan")  # duration before dense_safe tightening
+
+
+def _solve_all(prepared, options: BilevelOptions, factors, previous=None, only=None):
+    pieces, results, t = [], [], 0.0
+    for k, (a, b) in enumerate(prepared.subplans()):
+        legs = prepared.legs[a:b]
+        if b == a + 1 and legs[0].hold > 0:
+            pieces.append(_hold_piece(prepared.waypoints[a].position, t, legs[0].hold, a + 1, options.degree))
+            t += legs[0].hold
+            results.append((a, b, None))
+            continue
+        if previous is not None and only is not None and k not in only:
+            hr = previous[k][2]
+        else:
+            hr = solve_receding(window_of(prepared, a, b), prepared.limits, options, factors)
+        for j, (c, d) in enumerate(zip(hr.coefficients, hr.dt)):
+            q = np.arange(options.degree + 1)[:, None]
+            pieces.append(PolynomialPiece(t, t + float(d), c.T / d ** q, a + 1 + j))
+            t += float(d)
+        results.append((a, b, hr))
+    return pieces, results
+
+
+def _trajectory(prepared, pieces, fallback: bool) -> Trajectory:
+    lim = prepared.limits
+    return Trajectory(pieces, backend="bilevel", fallback=fallback, guarantee="checkpoints",
+                      speed_limits=[0.0 if l.hold > 0 else float(l.speed) for l in prepared.legs],
+                      max_acceleration=lim.max_acceleration, max_jerk=lim.max_jerk, max_snap=lim.max_snap)
+
+
+def options_from_settings(settings, base: BilevelOptions | None = None) -> BilevelOptions:
+    base = base or BilevelOptions()
+    return dataclasses.replace(base, horizon=int(settings.horizon), timeout_s=float(settings.timeout_s),
+                               wind=tuple(float(v) for v in settings.wind),
+                               dense_safe=bool(settings.dense_safe) or base.dense_safe).validated()
+
+
+def plan_detailed(prepared, settings=None,
+                  options: BilevelOptions | None = None) -> BilevelPlan:
+    """Like ``plan`` with the dense report and per-window results (bench, tests)."""
+    settings = settings or _backends().PlannerSettings()
+    t_start = time.perf_counter()
+    lb = 0.0
+    try:
+        try:
+            opts = options_from_settings(settings, options)
+        except (ValueError, TypeError) as exc:
+            return BilevelPlan(PlannerOutcome(None, f"invalid bilevel settings: {exc}"))
+        problems = _check_prepared(prepared)
+        if problems:
+            return BilevelPlan(PlannerOutcome(None, "invalid plan: " + "; ".join(problems),
+                                              time.perf_counter() - t_start))
+        lb = _lower_bound(prepared)
+        reason = hover_check(prepared.limits, opts)
+        if reason:
+            return BilevelPlan(PlannerOutcome(None, f"infeasible: {reason}", time.perf_counter() - t_start,
+                                              lower_bound_s=lb))
+        N = len(prepared.legs)
+        kinds = ("speed", "acceleration", "jerk", "snap")
+        factors = {k: np.ones(N) for k in kinds}
+        pieces, results = _solve_all(prepared, opts, factors)
+        fallback = any(hr is not None and hr.fallback for _, _, hr in results)
+        traj = _trajectory(prepared, pieces, fallback)
+        drag, wind = opts.drag_vector(), np.asarray(opts.wind, dtype=float)
+        check = lambda tr: dense_check(tr, prepared, opts.continuity, drag, wind, opts.bound_snap,  # noqa: E731
+                                       opts.dense_samples)
+        dense = check(traj)
+        unsafe_duration = traj.duration
+        rounds = 0
+        while opts.dense_safe and not dense.passed and rounds < opts.dense_safe_rounds:
+            rounds += 1
+            changed = set()
+            for kind, ratios in dense.per_leg.items():
+                for leg, ratio in ratios.items():
+                    if ratio > 1.0 + 1e-9:
+                        # The gridded maximum must come down by the dense/gridded ratio; a hair more so that
+                        # rounding cannot leave the supremum a few ulps above the bound.
+                        factors[kind][leg - 1] /= ratio * (1.0 + 1e-9)
+                        changed.add(leg)
+            if not changed:
+                break
+            only = {k for k, (a, b) in enumerate(prepared.subplans()) if any(a < leg <= b for leg in changed)}
+            pieces, results = _solve_all(prepared, opts, factors, results, only)
+            fallback = any(hr is not None and hr.fallback for _, _, hr in results)
+            traj = _trajectory(prepared, pieces, fallback)
+            dense = check(traj)
+        iters = sum(hr.iterations for _, _, hr in results if hr is not None)
+        margins = dict(dense.verification.margins)
+        for kind, value in dense.excess.items():
+            margins[f"dense_excess/{kind}"] = value
+        excess = {k: float(dense.excess.get(k, 0.0)) for k in ("speed", "acceleration", "jerk")}
+        if not dense.structural_ok:
+            return BilevelPlan(PlannerOutcome(None, "the trajectory failed the verifier: " + "; ".join(dense.problems),
+                                              time.perf_counter() - t_start, iters, margins, excess, lb), dense,
+                               results, rounds, unsafe_duration)
+        parts = [f"{'fallback: ' if fallback else ''}duration {traj.duration:.3f} s (guarantee checkpoints)",
+                 "dense excess " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in dense.excess.items()),
+                 f"corridor margin {dense.corridor_margin:.3g} m"]
+        if opts.dense_safe:
+            state = "passed" if dense.passed else "NOT passed"
+            parts.append(f"dense_safe {state} after {rounds} rounds, +{traj.duration - unsafe_duration:.3f} s "
+                         f"over {unsafe_duration:.3f} s")
+        notes = [n for _, _, hr in results if hr is not None for s in hr.steps for n in s.notes
+                 if "fallback" in n or "limit" in n or "failed" in n]
+        if notes:
+            parts.append("; ".join(sorted(set(notes))))
+        return BilevelPlan(PlannerOutcome(traj, "; ".join(parts), time.perf_counter() - t_start, iters, margins,
+                                          excess, lb), dense, results, rounds, unsafe_duration)
+    except InfeasibleWindow as exc:
+        return BilevelPlan(PlannerOutcome(None, f"infeasible: {exc}", time.perf_counter() - t_start,
+                                          lower_bound_s=lb))
+    except Exception as exc:  # noqa: BLE001 - the contract: nothing escapes
+        tb = traceback.format_exc(limit=4).splitlines()
+        return BilevelPlan(PlannerOutcome(None, f"planning error: {type(exc).__name__}: {exc} "
+                                          f"({tb[-3].strip() if len(tb) > 2 else ''})",
+                                          time.perf_counter() - t_start, lower_bound_s=lb))
+
+
+def plan(prepared, settings=None, options: BilevelOptions | None = None):
+    """The dispatcher's entry point (``planning.backends.BACKENDS["bilevel"]``): PlannerSettings in (horizon,
+    timeout_s, wind, dense_safe; control_points is the B-spline's), PlannerOutcome out."""
+    return plan_detailed(prepared, settings, options).outcome

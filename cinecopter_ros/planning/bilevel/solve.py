@@ -1,0 +1,157 @@
+"""One bi-level solve of a window, its fallback, and the waypoint horizon (thesis §3.6, §3.7.2–§3.7.3)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .basis import derivative_row, to_local_time
+from .checkpoints import CheckpointConstraints
+from .initialization import bang_off_bang, initial_durations
+from .lower_level import LowerLevel
+from .options import BilevelOptions
+from .upper_level import solve_durations, time_scale_until_feasible
+from .window import Window
+
+
+class InfeasibleWindow(RuntimeError):
+    """No trajectory can satisfy the checkpoint constraints (e.g. a wind the drone cannot hover in)."""
+
+
+@dataclass
+class WindowResult:
+    dt: np.ndarray  # (N,)
+    coefficients: np.ndarray  # (N, 3, n+1) normalised-time
+    iterations: int
+    solve_time_s: float
+    status: str
+    fallback: bool  # time-scaled BOB initial guess instead of the SQP optimum
+    converged: bool
+    initial_duration: float
+    max_violation: float = 0.0
+    lower_solves: int = 0
+    osqp_calls: int = 0
+    notes: list = field(default_factory=list)
+
+    @property
+    def duration(self) -> float:
+        return float(np.sum(self.dt))
+
+    def local_coefficients(self) -> list:
+        """Per piece (n+1, 3) coefficients in powers of (t − t0), as ``PolynomialPiece`` wants."""
+        return [to_local_time(c.T, d) for c, d in zip(self.coefficients, self.dt)]
+
+    def end_state(self, piece: int, order_max: int) -> np.ndarray:
+        """Position and derivatives 1..order_max at the end of ``piece`` (κ and κ^(l) of §3.7.3), (L+1, 3)."""
+        c, d = self.coefficients[piece], self.dt[piece]
+        n = c.shape[1] - 1
+        return np.array([(c @ derivative_row(1.0, l, n)) / d ** l for l in range(order_max + 1)])
+
+
+def make_constraints(window: Window, limits, options: BilevelOptions, factors: dict | None = None):
+    legs = np.asarray(window.legs) - 1
+    fac = None
+    if factors:
+        fac = {k: np.asarray(v, dtype=float)[legs] for k, v in factors.items()}
+    return CheckpointConstraints(window.speeds, limits.max_acceleration, limits.max_jerk,
+                                 limits.max_snap if options.bound_snap else None, options.degree,
+                                 options.checkpoints, options.drag_vector(), options.wind, fac,
+                                 speed_constraint=options.variant == "min_jerk" or options.contouring_speed_constraint)
+
+
+def hover_check(limits, options: BilevelOptions, factor: float = 1.0) -> str | None:
+    """(3.52) at rest is ‖λ v_wind‖ ≤ a_max: if it fails no trajectory, however slow, is feasible."""
+    need = float(np.linalg.norm(options.drag_vector() * np.asarray(options.wind, dtype=float)))
+    if need >= factor * limits.max_acceleration:
+        return (f"the wind {tuple(options.wind)} m/s needs {need:.3g} m/s² of drag compensation at rest, "
+                f"not below max_acceleration {limits.max_acceleration:g} (thesis (3.52))")
+    return None
+
+
+def solve_window(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
+                 dt0=None) -> WindowResult:
+    """Bi-level solve of one window; falls back to the BOB initial guess stretched until the checkpoint
+    constraints hold (flagged) when the SQP ends without a feasible iterate. Raises InfeasibleWindow."""
+    t0 = time.perf_counter()
+    problems = window.check()
+    if problems:
+        raise InfeasibleWindow("; ".join(problems))
+    lengths = window.lengths()
+    lower = LowerLevel(window, options)
+    cons = make_constraints(window, limits, options, factors)
+    if dt0 is None:
+        dt0 = initial_durations(options.initialization, lengths, window.speeds, limits.max_acceleration,
+                                options.arbitrary_duration)
+    dt0 = np.maximum(np.asarray(dt0, dtype=float), options.eps_dt)
+    res = solve_durations(lower, cons, dt0, options.variant, options.eps_dt, options.max_iterations,
+                          options.timeout_s, options.tol_feasibility, options.tol_step)
+    notes = [f"SQP {res.status} after {res.iterations} iterations"]
+    if res.feasible and res.solution is not None:
+        dt, sol = res.dt, res.solution
+        # The SQP tolerates tol_feasibility; a last common stretch makes every checkpoint hold exactly.
+        if res.max_violation > 0.0:
+            fixed = time_scale_until_feasible(lower, cons, dt)
+            if fixed is not None:
+                dt, sol, _ = fixed
+        return WindowResult(dt, sol.coefficients(options.degree), res.iterations, time.perf_counter() - t0,
+                            res.status, False, res.converged, float(np.sum(dt0)), 0.0, res.lower_solves,
+                            res.osqp_calls, notes)
+    fixed = time_scale_until_feasible(lower, cons, bang_off_bang(lengths, window.speeds, limits.max_acceleration))
+    if fixed is None:
+        raise InfeasibleWindow(f"SQP: {res.status}; the stretched BOB guess is not feasible either")
+    dt, sol, _ = fixed
+    notes.append("fallback: BOB durations (3.55) stretched until the checkpoint constraints hold")
+    return WindowResult(dt, sol.coefficients(options.degree), res.iterations, time.perf_counter() - t0,
+                        res.status, True, False, float(np.sum(dt0)), 0.0, res.lower_solves, res.osqp_calls, notes)
+
+
+@dataclass
+class HorizonResult:
+    dt: np.ndarray
+    coefficients: np.ndarray
+    steps: list  # WindowResult per step
+
+    @property
+    def iterations(self) -> int:
+        return sum(s.iterations for s in self.steps)
+
+    @property
+    def fallback(self) -> bool:
+        return any(s.fallback for s in self.steps)
+
+
+def solve_receding(window: Window, limits, options: BilevelOptions, factors: dict | None = None) -> HorizonResult:
+    """Waypoint horizon N_w (§3.7.3): N − N_w + 1 steps over N_w pieces each, the last waypoint of each horizon
+    forced to stop; keep the first piece, restart from a constrained waypoint at its end state κ; the last step
+    keeps all its pieces. Warm start: the previous durations shifted, plus (3.55) for the new piece."""
+    Nw, N, L = options.horizon, window.pieces, options.continuity
+    if Nw < 1 or N <= Nw:
+        r = solve_window(window, limits, options, factors)
+        return HorizonResult(r.dt, r.coefficients, [r])
+    W = window.waypoints
+    dts, coeffs, steps = [], [], []
+    start_state, prev = None, None
+    for s in range(N - Nw + 1):
+        idx = slice(s, s + Nw + 1)
+        types = list(window.types[idx])
+        types[-1] = "stop"
+        if s > 0:
+            types[0] = "constrained"
+        sub = Window(W[idx], tuple(types), window.radii[idx], window.corridor_radii[s:s + Nw],
+                     window.speeds[s:s + Nw], tuple(window.legs[s:s + Nw]),
+                     None if start_state is None else start_state[1:],
+                     None if start_state is None else start_state[0])
+        dt0 = None
+        if prev is not None:
+            new = bang_off_bang(sub.lengths()[-1:], sub.speeds[-1:], limits.max_acceleration)
+            dt0 = np.concatenate([prev.dt[1:], new])
+        r = solve_window(sub, limits, options, factors, dt0)
+        steps.append(r)
+        last = s == N - Nw
+        keep = Nw if last else 1
+        dts.append(r.dt[:keep])
+        coeffs.append(r.coefficients[:keep])
+        start_state = r.end_state(0, L)
+        prev = r
+    return HorizonResult(np.concatenate(dts), np.concatenate(coeffs), steps)
