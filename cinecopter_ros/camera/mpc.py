@@ -169,8 +169,8 @@ class HeadingMPC:
         Acon = scipy.sparse.identity(self.hu, format="csc")
         lim = np.full(self.hu, self.u_max)
         solver = osqp.OSQP()
-        solver.setup(P=P, q=np.zeros(self.hu), A=Acon, l=-lim, u=lim, verbose=False, warm_start=True,
-                     eps_abs=1e-9, eps_rel=1e-9, polish=True, max_iter=4000)
+        solver.setup(P=P, q=np.zeros(self.hu), A=Acon, l=-lim, u=lim, verbose=False, warm_starting=True,
+                     eps_abs=1e-10, eps_rel=1e-10, polishing=False, max_iter=10000)
         self._osqp = solver
 
     def solve_osqp(self, x_aug, z_ref) -> np.ndarray:
@@ -181,7 +181,7 @@ class HeadingMPC:
         self._osqp.update(q=q)
         if self._warm is not None:
             self._osqp.warm_start(x=self._warm)
-        res = self._osqp.solve()
+        res = self._osqp.solve(raise_error=False)
         x = res.x
         if x is None or not np.all(np.isfinite(x)):
             raise RuntimeError(f"OSQP failed on the heading QP ({res.info.status})")

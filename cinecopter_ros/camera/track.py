@@ -224,21 +224,29 @@ def limit_rotation_rate(yaw, pitch, roll, t, omega_max: float):
     most omega_max; where the reference is slower the output follows it exactly after catching up.
     """
     R = Rotation.from_euler("ZYX", np.column_stack([yaw, pitch, roll]))
-    out = np.empty((len(t), 4))
-    cur = R[0]
-    out[0] = cur.as_quat()
-    limited = 0
+    quats = R.as_quat()
+    out = quats.copy()
     step_max = omega_max * np.diff(t)
-    for k in range(1, len(t)):
+    raw_step = (R[:-1].inv() * R[1:]).magnitude()
+    too_fast = np.flatnonzero(raw_step > step_max)  # where the reference itself is faster than the bound
+    limited = 0
+    k = int(too_fast[0]) + 1 if too_fast.size else len(t)
+    cur = R[k - 1] if k < len(t) else None
+    while k < len(t):
         d = (cur.inv() * R[k]).as_rotvec()
         a = float(np.linalg.norm(d))
         if a > step_max[k - 1]:
-            d *= step_max[k - 1] / a
+            cur = cur * Rotation.from_rotvec(d * (step_max[k - 1] / a))
+            out[k] = cur.as_quat()
             limited += 1
-            cur = cur * Rotation.from_rotvec(d)
-        else:
-            cur = R[k]
-        out[k] = cur.as_quat()
+            k += 1
+            continue
+        # caught up: the output is the reference again until the reference itself is too fast
+        nxt = too_fast[too_fast >= k]
+        if not nxt.size:
+            break
+        k = int(nxt[0]) + 1
+        cur = R[k - 1]
     e = Rotation.from_quat(out).as_euler("ZYX")
     ys, ps, rs = e[:, 0], e[:, 1], e[:, 2]
     # back to continuous angles near the input's own unwrapping (the Euler map is 2 pi periodic in yaw and roll)

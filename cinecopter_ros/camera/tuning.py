@@ -10,7 +10,7 @@ psi_max / psi_min are the largest / smallest reference values (over- and undersh
     eps_3 = mu_undershoot sum_l max{psi_min - psi, 0}   (the printed min{psi - psi_min, 0} rewards undershoot).
 
 The PSO (hand-written, 30 lines: scipy has no particle swarm and the thesis names this method) searches the four
-weights in log10 space for each (h_p, h_u) of a grid and keeps the lowest cost.
+weights (mu_psi = 1 fixes the scale) in log10 space for each (h_p, h_u) of a grid and keeps the lowest cost.
 """
 from __future__ import annotations
 
@@ -97,15 +97,18 @@ def tune(model: YawVirtualModel, scenario: RampScenario | None = None, horizons=
          log=lambda *a: None) -> tuple[MpcWeights, dict]:
     """Best weights over the (h_p, h_u) grid; returns them and {(hp, hu): (cost, weights)} for the report."""
     scenario = scenario or RampScenario()
-    lower, upper = np.array([-1.0, -4.0, -6.0, -6.0]), np.array([2.0, 1.0, 0.0, 0.0])  # log10 of the mus
+    # The cost (5.17) is invariant to scaling all four weights, so mu_psi = 1 fixes the scale and the swarm searches
+    # log10 of mu_r, mu_rdot, mu_du; the upper bound 10 keeps the heading error the leading term (without it the
+    # swarm can trade the heading for the rate reference and then never corrects a heading offset).
+    lower, upper = np.full(3, -5.0), np.full(3, 1.0)
     table, best = {}, (math.inf, None)
     for hp, hu in horizons:
         def cost(p, hp=hp, hu=hu):
-            w = MpcWeights(hp, hu, *(10.0 ** p))
+            w = MpcWeights(hp, hu, 1.0, *(10.0 ** p))
             return simulate_scenario(model, w, scenario, Ts, K)["cost"]["total"]
 
         p, f = pso(cost, lower, upper, particles, iterations, seed)
-        w = MpcWeights(hp, hu, *(float(v) for v in 10.0 ** p))
+        w = MpcWeights(hp, hu, 1.0, *(float(v) for v in 10.0 ** p))
         table[(hp, hu)] = (f, w)
         log(f"h_p={hp:2d} h_u={hu:2d}: J_tuning={f:.6g}  {w.to_dict()}")
         if f < best[0]:

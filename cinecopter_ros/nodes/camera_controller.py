@@ -1,0 +1,158 @@
+"""Camera controller node: NMFC heading + smoothed camera references (thesis §5.2-5.3), one message per setpoint.
+
+Latches /flight_plan/active (re-parsed from its ``plan_text``) and /trajectory/active by plan id; on each
+/mission/flat_setpoint (100 Hz of sim time) of a plan whose trajectory it has, steps the core
+:class:`cinecopter_ros.camera.controller.CameraController` at the setpoint's ``trajectory_time`` and publishes
+/camera/heading_reference and /camera/reference with the setpoint's stamp. Without a plan or trajectory for the
+setpoint it says so (throttled) and keeps the camera still at its last heading (the setpoint's heading at first).
+A new plan starts its virtual model from the current heading, so the camera never jumps.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+
+import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from scipy.spatial.transform import Rotation
+
+from cinecopter_msgs.msg import CameraReference, FlatSetpoint, FlightPlan, HeadingReference
+from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
+from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
+from cinecopter_ros.flightplan.api import parse_and_validate
+from cinecopter_ros.profiles import find_config_file, load_profile
+from cinecopter_ros.ros.qos import LATCHED, STREAM
+from cinecopter_ros.ros.runner import run_node
+from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
+
+#: The flight-plan server already validated the plan against its own geofence: accept it here whatever it is.
+_OPEN_FENCE = {"z_min": -1e9, "z_max": 1e9, "horizontal_radius": 1e12}
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class CameraControllerNode(Node):
+    def __init__(self):
+        super().__init__("camera_controller")
+        path = str(self.declare_parameter("mpc_config", "").value) or str(find_config_file("camera_mpc.yaml") or "")
+        self.config = CameraControlConfig.from_yaml(path) if path else CameraControlConfig()
+        self.default_drone = str(self.declare_parameter("drone", "").value)
+        self.lock = threading.Lock()
+        self.plans: dict[str, tuple] = {}  # plan id -> (FlightPlan model, drone name)
+        self.trajectories: dict[str, TrajectoryMsg] = {}
+        self.controller: CameraController | None = None
+        self.controller_key = None
+        self.hold_heading: float | None = None
+        self.last_heading: float | None = None
+        self.last_zoom = 1.0
+        self.reported: set = set()
+        latched = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(FlightPlan, "/flight_plan/active", self.on_plan, LATCHED, callback_group=latched)
+        self.create_subscription(TrajectoryMsg, "/trajectory/active", self.on_trajectory, LATCHED,
+                                 callback_group=latched)
+        self.create_subscription(FlatSetpoint, "/mission/flat_setpoint", self.on_setpoint, STREAM,
+                                 callback_group=latched)
+        self.heading_pub = self.create_publisher(HeadingReference, "/camera/heading_reference", STREAM)
+        self.camera_pub = self.create_publisher(CameraReference, "/camera/reference", STREAM)
+        self.get_logger().info(f"camera controller: T_MPC {self.config.T_mpc} s, weights "
+                               f"{self.config.weights.to_dict()} ({path or 'defaults'})")
+
+    # -- inputs -------------------------------------------------------------------------------------------------
+    def on_plan(self, msg: FlightPlan) -> None:
+        result = parse_and_validate(msg.plan_text, geofence=_OPEN_FENCE, max_waypoints=100000,
+                                    default_drone=msg.drone or self.default_drone or None)
+        if result.errors:
+            self.get_logger().error(f"plan {msg.plan_id}: cannot re-read plan_text: {'; '.join(result.errors[:3])}")
+            return
+        with self.lock:
+            self.plans[msg.plan_id] = (result.plan, result.drone)
+        self._prepare(msg.plan_id)
+
+    def on_trajectory(self, msg: TrajectoryMsg) -> None:
+        with self.lock:
+            self.trajectories[msg.plan_id] = msg
+        self._prepare(msg.plan_id)
+
+    def _prepare(self, plan_id: str) -> None:
+        """Build the references as soon as plan and trajectory are both here (not on the first setpoint)."""
+        with self.lock:
+            ready = plan_id in self.plans and plan_id in self.trajectories
+        if ready:
+            self._controller_for(plan_id)
+
+    def _report(self, key: str, text: str, error: bool = False) -> None:
+        if key not in self.reported:
+            self.reported.add(key)
+            (self.get_logger().error if error else self.get_logger().warning)(text)
+
+    def _controller_for(self, plan_id: str) -> CameraController | None:
+        with self.lock:
+            plan = self.plans.get(plan_id)
+            traj = self.trajectories.get(plan_id)
+        if plan is None or traj is None:
+            missing = "flight plan" if plan is None else "trajectory"
+            self._report(f"missing:{plan_id}:{missing}", f"setpoints of plan {plan_id!r} but no {missing} for it: "
+                         "camera held still")
+            return None
+        key = (plan_id, id(traj))
+        if self.controller_key == key:
+            return self.controller
+        try:
+            profile = load_profile(plan[1])
+            controller = CameraController(plan[0], trajectory_from_msg(traj), profile, self.config,
+                                          initial_heading=self.last_heading)
+        except (TrajectoryMessageError, ValueError) as exc:
+            self._report(f"build:{plan_id}", f"plan {plan_id}: no camera references ({exc}): camera held still", True)
+            return None
+        for c in controller.conditions:
+            self.get_logger().warning(f"plan {plan_id}: {c}")
+        self.controller, self.controller_key = controller, key
+        self.get_logger().info(f"plan {plan_id}: camera references ready ({controller.duration:.1f} s)")
+        return controller
+
+    def on_setpoint(self, msg: FlatSetpoint) -> None:
+        controller = self._controller_for(msg.plan_id) if msg.plan_id else None
+        if controller is not None and math.isfinite(msg.trajectory_time):
+            self.publish(msg.header.stamp, controller.step(msg.trajectory_time))
+            self.hold_heading = None
+            return
+        # no references: keep the camera still (heading held, level, last zoom)
+        if self.hold_heading is None:
+            h = self.last_heading if self.last_heading is not None else msg.heading
+            self.hold_heading = h if math.isfinite(h) else 0.0
+        self.publish_hold(msg.header.stamp, self.hold_heading)
+
+    # -- outputs ------------------------------------------------------------------------------------------------
+    def publish(self, stamp, cmd) -> None:
+        self.last_heading, self.last_zoom = cmd.heading, cmd.zoom
+        h = HeadingReference(heading=_wrap(cmd.heading), yaw_rate=cmd.yaw_rate, yaw_acceleration=cmd.yaw_acceleration,
+                             feedforward=cmd.feedforward)
+        h.header.stamp, h.header.frame_id = stamp, "map"
+        c = CameraReference(zoom=cmd.zoom, zoom_rate=cmd.zoom_rate)
+        c.header.stamp, c.header.frame_id = stamp, "map"
+        q = Rotation.from_matrix(cmd.orientation).as_quat()
+        c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w = map(float, q)
+        c.angular_velocity.x, c.angular_velocity.y, c.angular_velocity.z = map(float, cmd.angular_velocity)
+        self.camera_pub.publish(c)  # first: the fusion node fuses when the heading of this stamp arrives
+        self.heading_pub.publish(h)
+
+    def publish_hold(self, stamp, heading: float) -> None:
+        h = HeadingReference(heading=_wrap(heading), yaw_rate=0.0, yaw_acceleration=0.0, feedforward=0.0)
+        h.header.stamp, h.header.frame_id = stamp, "map"
+        c = CameraReference(zoom=float(self.last_zoom), zoom_rate=0.0)
+        c.header.stamp, c.header.frame_id = stamp, "map"
+        c.orientation.z, c.orientation.w = float(np.sin(heading / 2)), float(np.cos(heading / 2))
+        self.camera_pub.publish(c)  # first: the fusion node fuses when the heading of this stamp arrives
+        self.heading_pub.publish(h)
+
+
+def main(args=None) -> int:
+    return run_node(CameraControllerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
