@@ -156,16 +156,28 @@ class MinTimeNLP:
                 ubg.append(0.0)
                 kinds.append(f"sphere:{i + 1}")
             bounds = [nu[i], lim[0], lim[1], lim[2]]
+            continues = lay.end_types[i] != "stop"
             for l in range(1, min(lay.k, 4) + 1):
                 Dl = ders[i][l - 1]
                 scale = 1.0 / (bounds[l - 1] * bounds[l - 1])
                 for j in range(Dl.shape[1]):
+                    if l <= lay.L and j == 0:
+                        # p^(l)_{i,0} = Γ_i column l: fixed (start), zero (stop) or the previous piece's last
+                        # l-th derivative point, already bounded there. Bounding the same value twice makes
+                        # the active constraints linearly dependent (LICQ fails) and IPOPT crawls.
+                        continue
+                    if l <= lay.L and j == Dl.shape[1] - 1:
+                        if not continues:
+                            continue  # zero at a stop end
+                        if l == 1:  # shared with the next piece: the tighter of the two speed bounds
+                            scale = 1.0 / (ca.fmin(nu[i], nu[i + 1]) ** 2)
                     col = Dl[:, j]
                     if not ca.depends_on(col, X):
                         continue
                     g.append(ca.dot(col, col) * scale)
                     ubg.append((1.0 - s.derivative_margin) ** 2)
                     kinds.append(f"{DERIVATIVE_NAMES[l - 1]}:{i + 1}")
+                    scale = 1.0 / (bounds[l - 1] * bounds[l - 1])
         return g, ubg, kinds
 
     def _build(self):

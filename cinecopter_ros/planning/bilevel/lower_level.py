@@ -316,17 +316,18 @@ class LowerLevel:
         hi = np.concatenate([es, self.h])
         prob = osqp.OSQP()
         # Moderate accuracy is enough: OSQP only proposes the active set, which the KKT re-solve certifies.
-        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7,
-                   max_iter=50000, polish=True, adaptive_rho=True)
+        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=self.o.osqp_eps,
+                   eps_rel=self.o.osqp_eps, max_iter=20000, polish=True, adaptive_rho=True)
         res = prob.solve(raise_error=False)
         status = str(res.info.status).lower()
-        if "solved" not in status or res.x is None or not np.all(np.isfinite(res.x)):
+        if ("solved" not in status and "maximum iterations" not in status) or res.x is None or \
+                not np.all(np.isfinite(res.x)):
             raise LowerLevelError(f"OSQP: {res.info.status}")
         y = res.y[self.m_eq:]
         slack = self.h - self.G @ res.x
         scale = 1.0 + np.abs(self.h)
-        strong = y > 1e-6 * max(1e-12, np.abs(y).max(initial=0.0))
-        return np.flatnonzero(strong & (slack < 1e-5 * scale))
+        strong = y > 1e-4 * max(1e-12, np.abs(y).max(initial=0.0))
+        return np.flatnonzero(strong & (slack < 1e-3 * scale))
 
     def _active_set(self, Ps, qs, Es, es, active, rounds: int = 12):
         """Solve the KKT system on ``active`` and refine it (add violated rows, drop negative multipliers) until

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+import osqp
+import scipy.sparse as sp
 
 from .checkpoints import CheckpointConstraints
 from .lower_level import LowerLevel, LowerLevelError, LowerSolution
@@ -68,6 +70,7 @@ class _Evaluator:
 
 
 _QP_CACHE: dict = {}
+NEAR_FEASIBLE = 1e-4  # log-excess (0.01 %) accepted at convergence, then removed by a common stretch
 
 
 def _qp_solver(N: int, m: int):
@@ -87,20 +90,30 @@ def _qp_step(gs, B, g, Js, rho, smin, F, M):
     N, m = gs.size, g.size
     H = np.zeros((N + 1, N + 1))
     H[:N, :N] = 0.5 * (B + B.T) / F
-    H[N, N] = 1e-9  # the elastic slack has no curvature; a tiny one keeps H positive definite
+    H[N, N] = 1e-6  # the elastic slack has no curvature; a tiny one keeps H positive definite
     A = np.hstack([Js, -np.ones((m, 1))])
+    gq = np.concatenate([gs / F, [M]])
+    lbx = np.concatenate([np.maximum(smin, -rho), [0.0]])
+    ubx = np.concatenate([np.full(N, rho), [np.inf]])
+    x = lam = None
     solver = _qp_solver(N, m)
     try:
-        res = solver(h=H, g=np.concatenate([gs / F, [M]]), a=A, lba=-np.inf * np.ones(m), uba=-g,
-                     lbx=np.concatenate([np.maximum(smin, -rho), [0.0]]), ubx=np.concatenate([np.full(N, rho), [np.inf]]))
+        res = solver(h=H, g=gq, a=A, lba=-np.inf * np.ones(m), uba=-g, lbx=lbx, ubx=ubx)
+        if solver.stats().get("success", False):
+            x, lam = np.asarray(res["x"]).ravel(), np.asarray(res["lam_a"]).ravel()
     except RuntimeError:
-        return None, None, None
-    if not solver.stats().get("success", False):
-        return None, None, None
-    x = np.asarray(res["x"]).ravel()
-    lam = np.asarray(res["lam_a"]).ravel()
-    if not np.all(np.isfinite(x)):
-        return None, None, None
+        pass
+    if x is None or not np.all(np.isfinite(x)):
+        # HiGHS occasionally reports an unusable point on badly scaled steps: OSQP, slower, as a second opinion.
+        prob = osqp.OSQP()
+        AA = sp.vstack([sp.csc_matrix(A), sp.eye(N + 1)], format="csc")
+        prob.setup(sp.triu(sp.csc_matrix(H)).tocsc(), gq, AA, np.concatenate([np.full(m, -np.inf), lbx]),
+                   np.concatenate([-g, ubx]), verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=50000,
+                   polish=True)
+        r = prob.solve(raise_error=False)
+        if r.x is None or "solved" not in str(r.info.status).lower() or not np.all(np.isfinite(r.x)):
+            return None, None, None
+        x, lam = r.x, r.y[:m]
     return x[:N], max(0.0, float(x[N])), np.maximum(lam, 0.0)
 
 
@@ -140,7 +153,8 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
             status = "QP sub-problem failed"
             break
         if np.max(np.abs(y)) <= tol_step:
-            converged = viol <= tol_feasibility
+            # A residual this small is removed by the final common stretch (time_scale_until_feasible).
+            converged = viol <= NEAR_FEASIBLE
             status = "converged" if converged else "stationary point of the infeasibility"
             break
         mu_pen = max(mu_pen, 1.1 * float(np.sum(lam)) + 1e-3)
@@ -184,7 +198,7 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
     else:
         it = max_iterations
     viol = vals.max_violation
-    if viol <= tol_feasibility and (best is None or f <= best[2]):
+    if (viol <= tol_feasibility or converged) and (best is None or f <= best[2] or best[3].max_violation > 0):
         best = (dt.copy(), sol, f, vals)
     if best is not None:
         bdt, bsol, bf, bvals = best
