@@ -132,8 +132,9 @@ def test_waypoint_horizon_is_verified_and_close_to_whole(horizon):
     assert_verified(whole)
     assert_verified(res)
     assert not res.fallback
-    assert whole.duration <= res.duration + 1e-6  # the horizon cannot beat the whole problem (same local basin)
-    assert res.duration < 1.15 * whole.duration
+    # (4.49) is non-convex: either may land in a slightly better local optimum, but they stay close.
+    assert abs(res.duration - whole.duration) < 0.1 * whole.duration
+    assert res.duration >= duration_lower_bound(p)
     assert len(res.subplans) == 1 and f"N_w={horizon}" in res.subplans[0].notes[0]
 
 
