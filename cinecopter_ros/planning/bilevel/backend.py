@@ -89,8 +89,9 @@ def _solve_all(prepared, options: BilevelOptions, factors, previous=None, only=N
             continue
         if previous is not None and only is not None and k not in only:
             hr = previous[k][2]
-        else:
-            hr = solve_receding(window_of(prepared, a, b), prepared.limits, options, factors)
+        else:  # dense_safe re-solves start from the previous optimum (the tightening is small)
+            warm = previous[k][2].dt if previous is not None else None
+            hr = solve_receding(window_of(prepared, a, b), prepared.limits, options, factors, warm)
         for j, (c, d) in enumerate(zip(hr.coefficients, hr.dt)):
             q = np.arange(options.degree + 1)[:, None]
             pieces.append(PolynomialPiece(t, t + float(d), c.T / d ** q, a + 1 + j))

@@ -121,13 +121,14 @@ class HorizonResult:
         return any(s.fallback for s in self.steps)
 
 
-def solve_receding(window: Window, limits, options: BilevelOptions, factors: dict | None = None) -> HorizonResult:
+def solve_receding(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
+                   dt0=None) -> HorizonResult:
     """Waypoint horizon N_w (§3.7.3): N − N_w + 1 steps over N_w pieces each, the last waypoint of each horizon
     forced to stop; keep the first piece, restart from a constrained waypoint at its end state κ; the last step
     keeps all its pieces. Warm start: the previous durations shifted, plus (3.55) for the new piece."""
     Nw, N, L = options.horizon, window.pieces, options.continuity
     if Nw < 1 or N <= Nw:
-        r = solve_window(window, limits, options, factors)
+        r = solve_window(window, limits, options, factors, dt0)
         return HorizonResult(r.dt, r.coefficients, [r])
     W = window.waypoints
     dts, coeffs, steps = [], [], []
@@ -142,11 +143,11 @@ def solve_receding(window: Window, limits, options: BilevelOptions, factors: dic
                      window.speeds[s:s + Nw], tuple(window.legs[s:s + Nw]),
                      None if start_state is None else start_state[1:],
                      None if start_state is None else start_state[0])
-        dt0 = None
+        guess = None if dt0 is None else np.asarray(dt0, dtype=float)[s:s + Nw]
         if prev is not None:
             new = bang_off_bang(sub.lengths()[-1:], sub.speeds[-1:], limits.max_acceleration)
-            dt0 = np.concatenate([prev.dt[1:], new])
-        r = solve_window(sub, limits, options, factors, dt0)
+            guess = np.concatenate([prev.dt[1:], new])
+        r = solve_window(sub, limits, options, factors, guess)
         steps.append(r)
         last = s == N - Nw
         keep = Nw if last else 1

@@ -9,7 +9,7 @@ they cost one extra back-substitution with the already factorised KKT matrix per
 solves, and are exact where the active set does not change (finite differences straddle active-set changes and
 need a step tuned to the QP tolerance).
 
-Each iteration solves, with an active-set QP solver (CasADi qrqp), the ℓ∞-elastic QP in the relative step y (Δt ← Δt (1 + y)):
+Each iteration solves, with qpOASES (active set, through CasADi), the ℓ∞-elastic QP in the relative step y (Δt ← Δt (1 + y)):
     min ∇J·D y / F + ½ y D B D y / F + M t   s.t.  g + ∇g D y ≤ t, t ≥ 0, −ρ ≤ y ≤ ρ, Δt (1 + y) ≥ ε,
 with B a damped-BFGS (Powell) Lagrangian Hessian, ρ a trust radius and F = J(Δt_0) a scale. The step is accepted
 by a backtracking line search on the merit J/F + μ max(0, max g); a trial point where the lower level fails counts
@@ -18,6 +18,9 @@ as infinitely bad (the step is halved), which is how an infeasible or failed low
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -71,17 +74,39 @@ class _Evaluator:
 
 _QP_CACHE: dict = {}
 NEAR_FEASIBLE = 1e-4  # log-excess (0.01 %) accepted at convergence, then removed by a common stretch
+TOL_GAIN = 1e-6  # relative objective decrease predicted by the sub-problem below which the SQP stops
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """qpOASES prints its copyright banner on C stdout when a solver is created: silence that fd meanwhile."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _qp_solver(N: int, m: int):
-    """CasADi's qrqp (a primal-dual active-set QP solver) for the small SQP sub-problem: N + 1 variables and one row
-    per checkpoint constraint; exact active sets and multipliers, where OSQP (first order) needs thousands of
-    iterations at the accuracy the SQP needs."""
+    """qpOASES (dense online active set, through CasADi) for the small SQP sub-problem: N + 1 variables, one row
+    per checkpoint constraint near activity; exact active sets and multipliers (OSQP, first order, stalls on these
+    nearly parallel rows, and CasADi's HiGHS interface returned unusable points on some of them)."""
     key = (N, m)
     if key not in _QP_CACHE:
-        _QP_CACHE[key] = ca.conic("sqp_step", "highs", {"h": ca.Sparsity.dense(N + 1, N + 1),
-                                                        "a": ca.Sparsity.dense(m, N + 1)},
-                                  {"highs": {"output_flag": False}, "error_on_fail": False})
+        with _quiet_stdout():
+            solver = ca.conic("sqp_step", "qpoases", {"h": ca.Sparsity.dense(N + 1, N + 1),
+                                                      "a": ca.Sparsity.dense(m, N + 1)},
+                              {"printLevel": "none", "error_on_fail": False})
+        _QP_CACHE[key] = [solver, False]
     return _QP_CACHE[key]
 
 
@@ -96,15 +121,21 @@ def _qp_step(gs, B, g, Js, rho, smin, F, M):
     lbx = np.concatenate([np.maximum(smin, -rho), [0.0]])
     ubx = np.concatenate([np.full(N, rho), [np.inf]])
     x = lam = None
-    solver = _qp_solver(N, m)
+    entry = _qp_solver(N, m)
+    solver = entry[0]
     try:
-        res = solver(h=H, g=gq, a=A, lba=-np.inf * np.ones(m), uba=-g, lbx=lbx, ubx=ubx)
+        if entry[1]:
+            res = solver(h=H, g=gq, a=A, lba=-np.inf * np.ones(m), uba=-g, lbx=lbx, ubx=ubx)
+        else:  # the first call creates the qpOASES object, which prints its banner
+            with _quiet_stdout():
+                res = solver(h=H, g=gq, a=A, lba=-np.inf * np.ones(m), uba=-g, lbx=lbx, ubx=ubx)
+            entry[1] = True
         if solver.stats().get("success", False):
             x, lam = np.asarray(res["x"]).ravel(), np.asarray(res["lam_a"]).ravel()
     except RuntimeError:
         pass
     if x is None or not np.all(np.isfinite(x)):
-        # HiGHS occasionally reports an unusable point on badly scaled steps: OSQP, slower, as a second opinion.
+        # qpOASES failed: OSQP, slower, as a second opinion.
         prob = osqp.OSQP()
         AA = sp.vstack([sp.csc_matrix(A), sp.eye(N + 1)], format="csc")
         prob.setup(sp.triu(sp.csc_matrix(H)).tocsc(), gq, AA, np.concatenate([np.full(m, -np.inf), lbx]),
@@ -148,11 +179,21 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
             status = "time limit"
             break
         gs, Js = gf * dt, vals.jac * dt[None, :]
-        y, t, lam = _qp_step(gs, B, vals.g, Js, rho, np.log(eps_dt / dt), F, max(10.0, 10.0 * mu_pen))
+        # Rows far from active cannot become active within the trust region (an r-th derivative changes by at
+        # most e^(rρ)); leaving them out keeps the sub-problem well conditioned (at a stop ‖q‖ ≈ 0 and g ≈ log EPS
+        # has a huge, meaningless gradient).
+        near = vals.g > -(4.0 * rho + 1.0)
+        y, t, lam_near = _qp_step(gs, B, vals.g[near], Js[near], rho, np.log(eps_dt / dt), F,
+                                  max(10.0, 10.0 * mu_pen))
+        lam = np.zeros(vals.g.size)
+        if y is not None:
+            lam[near] = lam_near
         if y is None:
             status = "QP sub-problem failed"
             break
-        if np.max(np.abs(y)) <= tol_step:
+        # Converged: a negligible step, or a negligible predicted gain on a (nearly) feasible point (there the
+        # line search would only chase rounding, the Maratos effect of a linear objective).
+        if np.max(np.abs(y)) <= tol_step or (abs(gs @ y) / F <= TOL_GAIN and viol <= NEAR_FEASIBLE and t == 0.0):
             # A residual this small is removed by the final common stretch (time_scale_until_feasible).
             converged = viol <= NEAR_FEASIBLE
             status = "converged" if converged else "stationary point of the infeasibility"
@@ -174,6 +215,9 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
                 break
             alpha *= 0.5
         if accepted is None:
+            if viol <= NEAR_FEASIBLE and abs(gs @ y) / F <= 1e-4:
+                converged, status = True, "converged (line search stalled within 1e-4 of the optimum)"
+                break
             rho *= 0.25
             if rho < 1e-6:
                 status = "line search failed"
