@@ -178,3 +178,18 @@ def test_inscribed_prism_is_inside_the_cylinder(u):
         q = 5 * u + 2.0 * np.cos(np.pi / 8) * (np.cos(ang) * ex + np.sin(ang) * ey)
         assert np.all(Lam @ q - lam <= 1e-9)
     assert np.any(Lam @ (10.5 * u) - lam > 0)  # beyond the end of the leg
+
+
+def test_brake_to_rest_keeps_the_state_and_respects_the_bounds():
+    from cinecopter_ros.planning.initialization import brake_to_rest_piece
+
+    gamma = np.array([[0.0, 2.0, 0.3, 0.05], [0.0, 0.5, 0.0, 0.0], [5.0, 0.0, 0.0, 0.0]])  # columns ζ, ζ', ζ'', ζ'''
+    lim = Limits(1.0, 0.3, 0.5)
+    P, dtau = brake_to_rest_piece(gamma, lim, 3.0, 4, 10, 3)
+    s = clamped_bspline(P, dtau, 4)
+    np.testing.assert_allclose(s(0.0), gamma[:, 0], atol=1e-12)
+    for l in range(1, 4):
+        np.testing.assert_allclose(s.derivative(l)(0.0), gamma[:, l], atol=1e-9)
+        assert np.abs(s.derivative(l)(dtau.sum())).max() < 1e-9  # at rest at the end
+    for l, b in enumerate((3.0, 1.0, 0.3, 0.5), start=1):
+        assert np.linalg.norm(derivative_control_points(P, dtau, 4, l), axis=0).max() <= b

@@ -121,24 +121,65 @@ def rest_to_rest_pieces(waypoints, speeds, limits, layout: PieceLayout):
     return pieces, dtaus
 
 
-def brake_to_rest_piece(gamma, limits, speed: float, k: int, n: int, L: int):
-    """From a moving state Γ (3, L+1), a piece that brakes to rest: the state is kept in the first L+1 control points,
-    the others stay at the last of them, and time is stretched until the bounds hold. Returns (P, Δτ).
-
-    Used when a horizon step fails and the constrained start must be left safely. The path may leave the corridor
-    by the braking distance; the caller verifies it.
-    """
+def _brake_candidate(gamma, dtau, k: int, n: int, L: int):
+    """Braking piece for given knot steps: first L+1 control points from Γ (4.43), the last L+1 on one point (rest),
+    the free ones placed to minimise Σ‖snap control point‖² (a linear least-squares problem for fixed Δτ)."""
     from .piecewise import start_control_points  # local: avoids a cycle at import time
 
-    dtau = np.ones(n - k + 1)
-    for _ in range(60):
-        start = np.asarray(start_control_points(np.asarray(gamma, dtype=float), dtau, k, L))
-        P = np.concatenate([start, np.repeat(start[:, -1:], n - L, axis=1)], axis=1)
-        c = time_scale_factor(P, dtau, k, (speed, limits.max_acceleration, limits.max_jerk, limits.max_snap))
-        if c <= 1.0 + 1e-12:
-            return P, dtau
-        dtau = dtau * c
-    return P, dtau
+    start = np.asarray(start_control_points(gamma, dtau, k, L))
+    n_free = n - 2 * L - 1  # p_{L+1} … p_{n−L−1}; then p_{n−L} … p_n all equal the last free point's successor
+    # Unknowns: the free points and the rest point e (p_{n-L..n} = e). Snap control points are linear in them.
+    cols = n_free + 1
+    basis = np.zeros((n + 1, cols))
+    for c in range(n_free):
+        basis[L + 1 + c, c] = 1.0
+    basis[n - L:, n_free] = 1.0
+    D = np.eye(n + 1)
+    for q in range(1, k + 1):
+        D = D @ _dmat(dtau, k, q)
+    fixed = np.zeros((3, n + 1))
+    fixed[:, :L + 1] = start
+    A = basis.T @ D  # (cols, m): snap control points of each unknown
+    b = -(fixed @ D)  # (3, m)
+    Xu = np.linalg.lstsq(A.T, b.T, rcond=None)[0].T  # (3, cols)
+    return fixed + Xu @ basis.T
+
+
+def _dmat(dtau, k, l):
+    from .bspline import derivative_matrix
+
+    return derivative_matrix(dtau, k, l)
+
+
+def brake_to_rest_piece(gamma, limits, speed: float, k: int, n: int, L: int):
+    """From a moving state Γ (3, L+1), a piece that brakes to rest; returns (P, Δτ).
+
+    The first L+1 control points carry Γ, the last L+1 coincide (rest), the others minimise the snap. Knot steps
+    (h, h, h, H, …, H): a small grid over (h, H) keeps the fastest candidate whose derivative control points satisfy
+    every bound, or else the least violating one, so the caller must verify it (a state moving too fast for the
+    bounds cannot be braked within them). Never returns NaN.
+    """
+    gamma = np.asarray(gamma, dtype=float)
+    bounds = (speed, limits.max_acceleration, limits.max_jerk, limits.max_snap)
+    ns = n - k + 1
+    lead = min(L, ns)
+    best, best_key = None, None
+    for h in np.geomspace(0.05, 20.0, 12):
+        for H in np.geomspace(0.05, 100.0, 16):
+            dtau = np.concatenate((np.full(lead, h), np.full(ns - lead, H)))
+            P = _brake_candidate(gamma, dtau, k, n, L)
+            if not np.all(np.isfinite(P)):
+                continue
+            ratio = 0.0
+            for l, d in enumerate(bounds, start=1):
+                if l > k:
+                    break
+                Dl = derivative_control_points(P, dtau, k, l)
+                ratio = max(ratio, float(np.max(np.linalg.norm(Dl, axis=0))) / ((1.0 - INIT_HEADROOM) * d))
+            key = (ratio > 1.0, dtau.sum() if ratio <= 1.0 else ratio)
+            if best_key is None or key < best_key:
+                best, best_key = (P, dtau), key
+    return best
 
 
 # -- method 8 (§4.6.3) ------------------------------------------------------------------------------------------------

@@ -76,6 +76,7 @@ class MinTimeNLP:
     def __init__(self, layout: PieceLayout, settings: NLPSettings):
         self.layout = layout
         self.settings = settings
+        self._lock = threading.Lock()  # a CasADi solver object must not run two solves at once
         t_build = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - t_build
@@ -259,6 +260,10 @@ class MinTimeNLP:
 
     def _solver(self, timeout_s: float):
         key = round(float(timeout_s), 3)
+        with self._lock:
+            return self._solver_locked(key, timeout_s)
+
+    def _solver_locked(self, key, timeout_s: float):
         if key not in self._solvers:
             opts = {
                 "ipopt.print_level": 0,
@@ -292,10 +297,11 @@ class MinTimeNLP:
         x0 = np.asarray(x0, dtype=float)
         if self.n_lifted:
             x0 = np.concatenate((x0, np.asarray(self._lift_function(x0, p)).ravel()))
-        t0 = time.perf_counter()
-        res = solver(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
-        elapsed = time.perf_counter() - t0
-        stats = solver.stats()
+        with self._lock:
+            t0 = time.perf_counter()
+            res = solver(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+            elapsed = time.perf_counter() - t0
+            stats = dict(solver.stats())
         x = np.asarray(res["x"]).ravel()[:self.n_compact]
         return SolveOutcome(x=x, success=bool(stats.get("success", False)), status=str(stats.get("return_status")),
                             iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,

@@ -317,7 +317,7 @@ class LowerLevel:
         prob = osqp.OSQP()
         # Moderate accuracy is enough: OSQP only proposes the active set, which the KKT re-solve certifies.
         prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=self.o.osqp_eps,
-                   eps_rel=self.o.osqp_eps, max_iter=20000, polish=True, adaptive_rho=True)
+                   eps_rel=self.o.osqp_eps, max_iter=20000, polishing=True, adaptive_rho=True)
         res = prob.solve(raise_error=False)
         status = str(res.info.status).lower()
         if ("solved" not in status and "maximum iterations" not in status) or res.x is None or \

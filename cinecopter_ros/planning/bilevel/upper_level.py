@@ -140,7 +140,7 @@ def _qp_step(gs, B, g, Js, rho, smin, F, M):
         AA = sp.vstack([sp.csc_matrix(A), sp.eye(N + 1)], format="csc")
         prob.setup(sp.triu(sp.csc_matrix(H)).tocsc(), gq, AA, np.concatenate([np.full(m, -np.inf), lbx]),
                    np.concatenate([-g, ubx]), verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=50000,
-                   polish=True)
+                   polishing=True)
         r = prob.solve(raise_error=False)
         if r.x is None or "solved" not in str(r.info.status).lower() or not np.all(np.isfinite(r.x)):
             return None, None, None
