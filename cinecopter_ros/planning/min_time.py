@@ -130,13 +130,21 @@ class MinTimeNLP:
         lay, s = self.layout, self.settings
         nrow = s.n_corr + 2
         g, ubg, kinds = [], [], []
+        # Which control points depend on the decision variables: one Jacobian-sparsity pass instead of one
+        # depends_on per column (that was the quadratic part of the build on long plans).
+        cols = [(i, 0, j) for i, P in enumerate(pieces) for j in range(P.shape[1])]
+        cols += [(i, l, j) for i in range(len(pieces)) for l in range(1, min(lay.k, 4) + 1)
+                 for j in range(ders[i][l - 1].shape[1])]
+        exprs = [pieces[i][:, j] if l == 0 else ders[i][l - 1][:, j] for i, l, j in cols]
+        rows = set(ca.jacobian_sparsity(ca.vertcat(*exprs), X).get_triplet()[0])
+        varies = {c: any(3 * r + q in rows for q in range(3)) for r, c in enumerate(cols)}
         for i, P in enumerate(pieces):
             Lam = ca.reshape(Lam_all[i * nrow * 3:(i + 1) * nrow * 3], nrow, 3)
             lam = lam_all[i * nrow:(i + 1) * nrow]
             tighten = ca.DM.ones(nrow, 1) * s.corridor_margin  # longitudinal too: ε_corr > margin keeps 180° turns feasible
             for j in range(P.shape[1]):
                 col = P[:, j]
-                if not ca.depends_on(col, X):
+                if not varies[(i, 0, j)]:
                     continue  # a waypoint: always inside its corridor
                 if s.corridor_shape == "prism":
                     g.append(ca.mtimes(Lam, col) - lam + tighten)
@@ -173,7 +181,7 @@ class MinTimeNLP:
                         if l == 1:  # shared with the next piece: the tighter of the two speed bounds
                             scale = 1.0 / (ca.fmin(nu[i], nu[i + 1]) ** 2)
                     col = Dl[:, j]
-                    if not ca.depends_on(col, X):
+                    if not varies[(i, l, j)]:
                         continue
                     g.append(ca.dot(col, col) * scale)
                     ubg.append((1.0 - s.derivative_margin) ** 2)

@@ -138,6 +138,7 @@ def plan_detailed(prepared, settings=None,
         kinds = ("speed", "acceleration", "jerk", "snap")
         factors = {k: np.ones(N) for k in kinds}
         pieces, results = _solve_all(prepared, opts, factors)
+        iters = sum(hr.iterations for _, _, hr in results if hr is not None)
         fallback = any(hr is not None and hr.fallback for _, _, hr in results)
         traj = _trajectory(prepared, pieces, fallback)
         drag, wind = opts.drag_vector(), np.asarray(opts.wind, dtype=float)
@@ -160,10 +161,10 @@ def plan_detailed(prepared, settings=None,
                 break
             only = {k for k, (a, b) in enumerate(prepared.subplans()) if any(a < leg <= b for leg in changed)}
             pieces, results = _solve_all(prepared, opts, factors, results, only)
+            iters += sum(hr.iterations for k, (_, _, hr) in enumerate(results) if hr is not None and k in only)
             fallback = any(hr is not None and hr.fallback for _, _, hr in results)
             traj = _trajectory(prepared, pieces, fallback)
             dense = check(traj)
-        iters = sum(hr.iterations for _, _, hr in results if hr is not None)
         margins = dict(dense.verification.margins)
         for kind, value in dense.excess.items():
             margins[f"dense_excess/{kind}"] = value
