@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 from cinecopter_ros.flightplan.prepared import Limits, PreparedLeg, PreparedPlan, PreparedWaypoint  # noqa: E402
 from cinecopter_ros.planning import BSplineOptions, duration_lower_bound, plan_bspline  # noqa: E402
 
-PLAN_NAMES = ["example1", "benchmark1", "benchmark2", "line100", "panorama"]
+PLAN_NAMES = ["example1", "benchmark1", "benchmark2", "line100", "panorama", "longlegs"]
 
 
 def make_prepared(points, types, radii, speeds, corridors, limits=Limits(), holds=None):
@@ -55,6 +55,10 @@ def builtin_plans() -> dict:
                                      "stop"], [0, 0, 1, 1, 0, 1.5, 1.5, 0, 1, 0],
                                     [2, 3, 3, 2.5, 4, 4, 3, 2, 1.5], [1, 1.5, 1, 1, 2, 2, 1.5, 1, 1]),
         "line100": make_prepared([[0, 0, 2], [100, 0, 2]], ["stop", "stop"], [0, 0], [1], [1]),
+        # Not an example file: legs of 25-60 m, for the toppra comparison on long legs (always built in).
+        "longlegs": make_prepared([[0, 0, 5], [40, 0, 8], [70, 30, 10], [70, 90, 12], [30, 110, 10], [0, 85, 6]],
+                                  ["stop", "sphere", "lock", "sphere", "sphere", "stop"], [0, 2, 0, 2, 2, 0],
+                                  [3, 4, 5, 3, 2.5], [2, 2, 3, 2, 2]),
         "panorama": make_prepared([[0, 0, 2], [15, 0, 2], [15, 0, 2], [15, 15, 5]], ["stop", "stop", "stop", "stop"],
                                   [0, 0, 0, 0], [1.5, 0, 1.3], [1, 0, 1], holds=[0, 30, 0]),
     }

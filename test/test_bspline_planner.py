@@ -200,3 +200,15 @@ def test_options_reject_bad_values():
         BSplineOptions(initialization="magic")
     with pytest.raises(ValueError, match="n_corr"):
         BSplineOptions(n_corr=2)
+
+
+def test_cylinder_corridor_and_compact_form_options():
+    cyl = plan_bspline(BENCH1, BSplineOptions(corridor_shape="cylinder"))
+    assert_verified(cyl)
+    assert not cyl.fallback
+    prism = plan_bspline(BENCH1)
+    assert cyl.duration <= prism.duration * 1.01  # the exact cylinder is less conservative than the prism
+    # The thesis' compact decision vector (4.48) solved directly (no lifted variables) reaches the same line optimum.
+    compact = plan_bspline(LINE, BSplineOptions(lifted=False))
+    assert_verified(compact)
+    assert compact.duration == pytest.approx(104.78, abs=0.02)
