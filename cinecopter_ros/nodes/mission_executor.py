@@ -14,7 +14,8 @@ import numpy as np
 from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.task import Future
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -59,6 +60,9 @@ def setpoint_messages(ref: FlatReference, stamp, plan_id: str) -> tuple[MultiDOF
     return traj, flat
 
 
+_RESERVED = object()  # goal accepted, execute() not started yet (compared with `is`: goal handles define __eq__)
+
+
 class MissionExecutorNode(Node):
     def __init__(self):
         super().__init__("mission_executor")
@@ -73,7 +77,7 @@ class MissionExecutorNode(Node):
         self.mission: MissionExecutor | None = None
         self.mission_plan_id = ""
         self.goal_handle = None
-        self.done = threading.Event()
+        self.done: Future | None = None
         self.hold: FlatReference | None = None
 
         latched = MutuallyExclusiveCallbackGroup()
@@ -86,7 +90,7 @@ class MissionExecutorNode(Node):
         self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
         self.action = ActionServer(self, ExecuteMission, "/mission/execute", execute_callback=self.execute,
                                    goal_callback=self.on_goal, cancel_callback=self.on_cancel,
-                                   callback_group=ReentrantCallbackGroup())
+                                   callback_group=MutuallyExclusiveCallbackGroup())
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def on_trajectory(self, msg: TrajectoryMsg) -> None:
@@ -129,7 +133,7 @@ class MissionExecutorNode(Node):
         with self.lock:
             busy = self.goal_handle is not None
             if not busy:
-                self.goal_handle = "reserved"  # until execute() takes it, so two goals cannot both start
+                self.goal_handle = _RESERVED  # until execute() takes it, so two goals cannot both start
         if busy:
             self.get_logger().warning("goal rejected: a mission is under way")
             return GoalResponse.REJECT
@@ -141,7 +145,9 @@ class MissionExecutorNode(Node):
                 self.mission.cancel(self.now())
         return CancelResponse.ACCEPT
 
-    def execute(self, goal_handle):
+    async def execute(self, goal_handle):
+        # A coroutine: while it awaits the end of the flight, the action server's group stays free for cancel
+        # requests (the action server is not safe in a reentrant group of a multi-threaded executor).
         result = ExecuteMission.Result()
         with self.lock:
             plan_id, reason = self._resolve(goal_handle.request.plan_id)
@@ -162,11 +168,9 @@ class MissionExecutorNode(Node):
             mission = MissionExecutor(traj, limits, approach_speed=self.approach_speed)
             mission.start(self.now(), self.drone_position, self.drone_heading)
             self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
-            self.done.clear()
+            self.done = done = Future()
         self.get_logger().info(f"mission {plan_id}: {mission.phase}, {traj.duration:.1f} s of trajectory")
-        while not self.done.wait(0.1):
-            if not self.context.ok():
-                break
+        await done
         with self.lock:
             cancelled = mission.cancelled
             self.mission, self.goal_handle = None, None
@@ -195,13 +199,13 @@ class MissionExecutorNode(Node):
         setpoint, flat = setpoint_messages(ref, stamp, plan_id)
         self.setpoint_pub.publish(setpoint)
         self.flat_pub.publish(flat)
-        if mission is not None and goal_handle not in (None, "reserved"):
+        if mission is not None and goal_handle is not None and goal_handle is not _RESERVED:
             feedback = ExecuteMission.Feedback(trajectory_time=float(ref.trajectory_time),
                                                progress=mission.progress(now),
                                                next_waypoint=mission.next_waypoint(ref.trajectory_time))
             goal_handle.publish_feedback(feedback)
-            if mission.finished:
-                self.done.set()
+            if mission.finished and self.done is not None and not self.done.done():
+                self.done.set_result(True)
 
 
 def main(args=None) -> int:

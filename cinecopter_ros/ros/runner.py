@@ -1,8 +1,10 @@
 """Start a node as its own process: rclpy init, spin, clean shutdown on SIGINT and SIGTERM (graph down)."""
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
+import traceback
 from typing import Callable
 
 import rclpy
@@ -12,9 +14,10 @@ from rclpy.node import Node
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads: int = 2) -> int:
     """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack: a hung node tells where
     rclpy.init(args=sys.argv if args is None else args)
-    # SIGTERM is what `cinecopter graph down` sends: treat it like Ctrl-C so that nodes close files cleanly.
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a shutdown that wakes
+    # the executor; a Python-level handler would only run once the executor's wait returns, i.e. never.
     node = None
     code = 0
     try:
@@ -25,6 +28,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # a node that cannot start says why, and exits non-zero
+        traceback.print_exc()
         print(f"fatal: {type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1
     finally:

@@ -1,0 +1,106 @@
+"""`cinecopter mission start [--wait] | cancel | status` through the /mission/execute action."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import rclpy
+from action_msgs.msg import GoalStatus
+from action_msgs.srv import CancelGoal
+from rclpy.action import ActionClient
+
+from cinecopter_ros.cli.rosclient import (EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE, Unreachable, call_service,
+                                          client_node, fail)
+
+ACTION = "/mission/execute"
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("mission", help="start, cancel or watch the mission")
+    p.add_argument("action", choices=["start", "cancel", "status"])
+    p.add_argument("--plan-id", default="", help="start: the plan to fly (default: the active plan)")
+    p.add_argument("--wait", action="store_true", help="start: block until the result (exit 4 on failure)")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to find the executor")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def start(node, plan_id: str, wait: bool, timeout: float, on_feedback=None) -> tuple[bool, str, dict]:
+    """Send a goal; (accepted-and-succeeded, message, last feedback). Raises Unreachable."""
+    from cinecopter_msgs.action import ExecuteMission
+
+    client = ActionClient(node, ExecuteMission, ACTION)
+    if not client.wait_for_server(timeout_sec=timeout):
+        raise Unreachable(f"action {ACTION} is not available (is the mission executor running?)")
+    last: dict = {}
+
+    def feedback(msg):
+        f = msg.feedback
+        last.update(trajectory_time=f.trajectory_time, progress=f.progress, next_waypoint=f.next_waypoint)
+        if on_feedback:
+            on_feedback(last)
+
+    future = client.send_goal_async(ExecuteMission.Goal(plan_id=plan_id), feedback_callback=feedback)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    handle = future.result() if future.done() else None
+    if handle is None:
+        raise Unreachable(f"action {ACTION} did not answer the goal")
+    if not handle.accepted:
+        return False, "goal rejected: a mission is under way", last
+    if not wait:
+        return True, "mission started", last
+    result_future = handle.get_result_async()
+    while not result_future.done():
+        rclpy.spin_once(node, timeout_sec=0.1)
+    res = result_future.result()
+    ok = res.status == GoalStatus.STATUS_SUCCEEDED and res.result.success
+    return ok, res.result.message, last
+
+
+def run(args) -> int:
+    try:
+        with client_node() as node:
+            if args.action == "start":
+                shown = [-1]
+
+                def show(fb):  # a line per 10 % (and per waypoint), not one per 10 ms
+                    mark = (int(fb["progress"] * 10), fb["next_waypoint"])
+                    if not args.json and mark != shown[0]:
+                        shown[0] = mark
+                        print(f"t = {fb['trajectory_time']:7.2f} s  progress {100 * fb['progress']:5.1f} %  "
+                              f"next waypoint {fb['next_waypoint']}", file=sys.stderr, flush=True)
+                ok, message, last = start(node, args.plan_id, args.wait, args.timeout, show if args.wait else None)
+                if args.json:
+                    print(json.dumps({"success": ok, "message": message, "feedback": last}))
+                else:
+                    print(message, file=sys.stderr)
+                return EXIT_OK if ok else EXIT_MISSION
+            if args.action == "cancel":
+                # Cancel every goal of the executor: zero goal id and zero stamp mean "all goals" (action_msgs).
+                response = call_service(node, CancelGoal, ACTION + "/_action/cancel_goal", CancelGoal.Request(),
+                                        timeout=args.timeout)
+                n = len(response.goals_canceling)
+                if args.json:
+                    print(json.dumps({"cancelling": n}))
+                else:
+                    print(f"cancelling {n} mission(s): braking to hover", file=sys.stderr)
+                return EXIT_OK
+            # status: the newest feedback within a short listen
+            from cinecopter_msgs.action import ExecuteMission
+            seen: dict = {}
+            sub = node.create_subscription(ExecuteMission.Impl.FeedbackMessage, ACTION + "/_action/feedback",
+                                           lambda m: seen.update(trajectory_time=m.feedback.trajectory_time,
+                                                                 progress=m.feedback.progress,
+                                                                 next_waypoint=m.feedback.next_waypoint), 10)
+            deadline = time.monotonic() + min(args.timeout, 2.0)
+            while time.monotonic() < deadline and not seen:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            node.destroy_subscription(sub)
+            state = {"flying": bool(seen), **seen}
+            print(json.dumps(state) if args.json else
+                  (f"flying: t = {seen['trajectory_time']:.2f} s, progress {100 * seen['progress']:.1f} %, next "
+                   f"waypoint {seen['next_waypoint']}" if seen else "no mission under way"))
+            return EXIT_OK
+    except Unreachable as exc:
+        return fail(str(exc), EXIT_UNREACHABLE)

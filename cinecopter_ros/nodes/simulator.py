@@ -1,0 +1,242 @@
+"""Simulator node: the quadrotor, its autopilot (failsafes, flight controller) and its gimbal; owns the clock.
+
+It publishes /clock, /drone/odom, /gimbal/joint_states, /camera/pose, /camera/zoom and /diagnostics (autopilot
+status, tracking and thrust-direction errors, ground angle) every 10 ms of simulation time, and flies the references
+/mission/flat_setpoint (+ the heading of /mission/setpoint), /camera/heading_reference and /camera/reference.
+With real_time_factor <= 0 the clock runs as fast as the graph allows, in lockstep with the reference publishers.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
+from cinecopter_ros.profiles import load_profile
+from cinecopter_ros.ros.qos import STREAM
+from cinecopter_ros.ros.runner import run_node
+from cinecopter_ros.sim.controller import FlatSetpoint as CoreSetpoint
+from cinecopter_ros.sim.lockstep import Lockstep
+from cinecopter_ros.sim.quadrotor import SimulationDiverged
+from cinecopter_ros.sim.simulator import Simulator
+from cinecopter_ros.sim.wind import WindModel
+
+REFERENCE_TOPICS = ("/mission/flat_setpoint", "/mission/setpoint", "/camera/heading_reference", "/camera/reference")
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _time_msg(seconds: float):
+    from builtin_interfaces.msg import Time
+    ns = int(round(seconds * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _vec(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+class SimulatorNode(Node):
+    def __init__(self):
+        super().__init__("simulator", parameter_overrides=[Parameter("use_sim_time", value=False)])
+        self.period = float(self.declare_parameter("period", 0.01).value)
+        self.rtf = float(self.declare_parameter("real_time_factor", 0.0).value)
+        drone = str(self.declare_parameter("drone", "bebop2").value)
+        home = [float(v) for v in self.declare_parameter("home", [0.0, 0.0, 2.0]).value]
+        yaw = float(self.declare_parameter("home_yaw", 0.0).value)
+        wind = [float(v) for v in self.declare_parameter("wind", [0.0, 0.0, 0.0]).value]
+        gusts = float(self.declare_parameter("gusts", 0.0).value)
+        seed = int(self.declare_parameter("seed", 0).value)
+        self.output_every = max(1, int(round(float(self.declare_parameter("output_period", 0.02).value) / self.period)))
+        self.diag_every = max(1, int(round(float(self.declare_parameter("diagnostics_period", 0.1).value) / self.period)))
+        window = float(self.declare_parameter("lockstep_window", 0.5).value)
+        max_wait = float(self.declare_parameter("lockstep_max_wait", 1.0).value)
+        profile = load_profile(drone)
+        if len(home) != 3 or not all(map(math.isfinite, home)):
+            raise ValueError(f"parameter home: expected [x, y, z], got {home}")
+        self.sim = Simulator.from_dict(profile.physical, home=home, yaw=yaw,
+                                       wind=WindModel(wind, gusts if gusts > 0 else None, seed),
+                                       zoom_range=(profile.zoom_min, profile.zoom_max))
+        self.lockstep = Lockstep(window, max_wait)
+        self.lock = threading.Lock()
+        self.error = ""
+        self.worst = {"position_error": 0.0, "thrust_direction_error": 0.0, "ground_angle": 0.0}
+
+        group = ReentrantCallbackGroup()
+        self.create_subscription(FlatSetpoint, "/mission/flat_setpoint", self.on_flat, STREAM, callback_group=group)
+        self.create_subscription(MultiDOFJointTrajectory, "/mission/setpoint", self.on_setpoint, STREAM, callback_group=group)
+        self.create_subscription(HeadingReference, "/camera/heading_reference", self.on_heading, STREAM, callback_group=group)
+        self.create_subscription(CameraReference, "/camera/reference", self.on_camera, STREAM, callback_group=group)
+        self.clock_pub = self.create_publisher(Clock, "/clock", STREAM)
+        self.odom_pub = self.create_publisher(Odometry, "/drone/odom", STREAM)
+        self.joints_pub = self.create_publisher(JointState, "/gimbal/joint_states", STREAM)
+        self.camera_pub = self.create_publisher(PoseStamped, "/camera/pose", STREAM)
+        self.zoom_pub = self.create_publisher(Float64, "/camera/zoom", STREAM)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
+        self.running = True
+        self.thread = threading.Thread(target=self.loop, name="simulation", daemon=True)
+        self.thread.start()
+        self.get_logger().info(f"{drone} hovering at {home}, real-time factor "
+                               f"{'unbounded (lockstep)' if self.rtf <= 0 else self.rtf}")
+
+    # -- references (any thread) --------------------------------------------------------------------------------
+    def _reject(self, topic: str, why: str) -> None:
+        self.get_logger().warning(f"{topic}: ignored: {why}", throttle_duration_sec=2.0)
+
+    def on_flat(self, msg: FlatSetpoint) -> None:
+        stamp = _seconds(msg.header.stamp)
+        sp = CoreSetpoint(_vec(msg.position), _vec(msg.velocity), _vec(msg.acceleration), _vec(msg.jerk), _vec(msg.snap))
+        with self.lock:
+            status = self.sim.autopilot.submit_flat_setpoint(sp, stamp)
+        if status != "ok":
+            self._reject("/mission/flat_setpoint", status)
+        self.lockstep.delivered("/mission/flat_setpoint", stamp)
+
+    def on_setpoint(self, msg: MultiDOFJointTrajectory) -> None:
+        stamp = _seconds(msg.header.stamp)
+        if msg.points and msg.points[0].transforms:
+            q = msg.points[0].transforms[0].rotation
+            heading = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+            rate = msg.points[0].velocities[0].angular.z if msg.points[0].velocities else 0.0
+            if math.isfinite(heading) and math.isfinite(rate):
+                with self.lock:
+                    self.sim.autopilot.submit_setpoint_heading(heading, rate, stamp)
+            else:
+                self._reject("/mission/setpoint", "heading is not finite")
+        self.lockstep.delivered("/mission/setpoint", stamp)
+
+    def on_heading(self, msg: HeadingReference) -> None:
+        stamp = _seconds(msg.header.stamp)
+        values = (msg.heading, msg.yaw_rate, msg.yaw_acceleration)
+        if all(map(math.isfinite, values)):
+            with self.lock:
+                self.sim.autopilot.submit_camera_heading(*values, stamp)
+        else:
+            self._reject("/camera/heading_reference", "not finite")
+        self.lockstep.delivered("/camera/heading_reference", stamp)
+
+    def on_camera(self, msg: CameraReference) -> None:
+        stamp = _seconds(msg.header.stamp)
+        q = msg.orientation
+        try:
+            with self.lock:
+                self.sim.set_camera_reference([q.x, q.y, q.z, q.w], msg.zoom if msg.zoom > 0 else None)
+        except ValueError as exc:
+            self._reject("/camera/reference", str(exc))
+        self.lockstep.delivered("/camera/reference", stamp)
+
+    # -- the simulation loop (its own thread) ---------------------------------------------------------------------
+    def loop(self) -> None:
+        try:
+            self._loop()
+        except Exception:  # at shutdown the publishers go away under the loop's feet: that is the end, not an error
+            if self.context.ok() and self.running:
+                raise
+
+    def _loop(self) -> None:
+        wall0, step = time.monotonic(), 0
+        while self.running and self.context.ok():
+            now = self.sim.time
+            self.publish_outputs(now, step)
+            if self.rtf > 0:
+                delay = wall0 + (now + self.period) / self.rtf - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            else:
+                for topic in self.lockstep.wait(now):
+                    self.get_logger().warning(f"{topic}: no message for t = {now:.2f} s within "
+                                              f"{self.lockstep.max_wait:.1f} s of wall time: no longer waited for")
+            with self.lock:
+                if self.error:
+                    self.sim.time += self.period  # frozen physics, the clock and the outputs go on
+                else:
+                    try:
+                        out = self.sim.step(self.period)
+                        self.last = out
+                        for key in self.worst:
+                            self.worst[key] = max(self.worst[key], float(getattr(out.control, key)))
+                    except SimulationDiverged as exc:
+                        self.error = f"simulation diverged at t = {now:.2f} s: {exc}"
+                        self.get_logger().error(self.error + " (physics frozen)")
+            step += 1
+
+    def publish_outputs(self, now: float, step: int) -> None:
+        stamp = _time_msg(now)
+        self.clock_pub.publish(Clock(clock=stamp))
+        if step % self.output_every:
+            return
+        with self.lock:
+            odom = self.sim.odometry()
+            cam_pos, cam_q = self.sim.camera_pose()
+            joints = self.sim.gimbal_joints()
+            zoom = float(self.sim.zoom.value)
+            last = getattr(self, "last", None)
+        msg = Odometry()
+        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, "map", "base_link"
+        p, q = odom["position"], odom["orientation_xyzw"]
+        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, p)
+        (msg.pose.pose.orientation.x, msg.pose.pose.orientation.y, msg.pose.pose.orientation.z,
+         msg.pose.pose.orientation.w) = map(float, q)
+        v, w = odom["linear_velocity_body"], odom["angular_velocity_body"]
+        msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = map(float, v)
+        msg.twist.twist.angular.x, msg.twist.twist.angular.y, msg.twist.twist.angular.z = map(float, w)
+        self.odom_pub.publish(msg)
+
+        js = JointState(name=list(joints), position=[float(a) for a in joints.values()])
+        js.header.stamp = stamp
+        self.joints_pub.publish(js)
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, "map"
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, cam_pos)
+        pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = map(float, cam_q)
+        self.camera_pub.publish(pose)
+        self.zoom_pub.publish(Float64(data=zoom))
+        if step % self.diag_every < self.output_every:
+            self.diag_pub.publish(self.diagnostics(stamp, last))
+
+    def diagnostics(self, stamp, out) -> DiagnosticArray:
+        status = DiagnosticStatus(name="simulator/autopilot", hardware_id="sim")
+        if self.error:
+            status.level, status.message = DiagnosticStatus.ERROR, self.error
+        elif out is None:
+            status.level, status.message = DiagnosticStatus.OK, "hovering"
+        else:
+            status.level = DiagnosticStatus.WARN if out.failsafe or out.status != "ok" else DiagnosticStatus.OK
+            status.message = out.status
+            c = out.control
+            values = {"heading_source": out.heading_source, "failsafe": str(bool(out.failsafe)).lower(),
+                      "position_error": f"{c.position_error:.6f}",
+                      "thrust_direction_error": f"{c.thrust_direction_error:.6f}",
+                      "ground_angle": f"{c.ground_angle:.6f}", "saturated": str(bool(c.saturated)).lower()}
+            values.update({f"max_{k}": f"{v:.6f}" for k, v in self.worst.items()})
+            status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = stamp
+        return arr
+
+    def close(self) -> None:
+        self.running = False
+        self.thread.join(timeout=2.0)
+
+
+def main(args=None) -> int:
+    return run_node(SimulatorNode, args, threads=3)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Lockstep of the simulated clock with the reference publishers (no rclpy).
+
+When the real-time factor is unbounded, the clock advances by one period only after every reference topic that
+published during the last ``window`` seconds of simulation time has delivered its message for the current period
+(stamp >= now), waiting at most ``max_wait`` seconds of wall time. A topic that misses the wait is dropped from the
+set (it re-joins with its next message), so a dead node slows the graph by at most one wait, and the failsafes of
+the autopilot take over.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+
+class Lockstep:
+    def __init__(self, window: float = 0.5, max_wait: float = 1.0):
+        self.window, self.max_wait = window, max_wait
+        self.cond = threading.Condition()
+        self.last_stamp: dict[str, float] = {}  # topic -> stamp (sim s) of its newest message
+        self.dropped: set[str] = set()
+
+    def delivered(self, topic: str, stamp: float) -> None:
+        with self.cond:
+            self.last_stamp[topic] = max(stamp, self.last_stamp.get(topic, float("-inf")))
+            self.dropped.discard(topic)
+            self.cond.notify_all()
+
+    def _waiting_for(self, now: float) -> list[str]:
+        return [topic for topic, stamp in self.last_stamp.items()
+                if topic not in self.dropped and now - self.window <= stamp < now - 1e-9]
+
+    def wait(self, now: float) -> list[str]:
+        """Block until every live topic delivered for ``now``; return the topics dropped by this wait."""
+        deadline = time.monotonic() + self.max_wait
+        with self.cond:
+            while True:
+                missing = self._waiting_for(now)
+                remaining = deadline - time.monotonic()
+                if not missing:
+                    return []
+                if remaining <= 0:
+                    self.dropped.update(missing)
+                    return missing
+                self.cond.wait(remaining)

@@ -1,0 +1,5 @@
+mission_executor:
+  ros__parameters:
+    use_sim_time: true
+    approach_speed: 1.0        # m/s, rest-to-rest leg to waypoint 0 and braking
+    rate: 100.0                # Hz of (sim) time
