@@ -63,7 +63,7 @@ def main(argv=None) -> int:
         "pso": {"particles": a.particles, "iterations": a.iterations, "seed": a.seed, "seconds": round(elapsed, 1)},
     }
     doc = {"weights": best.to_dict(), "T_mpc": 0.1, "control_period": 0.01, "u_max": 3.0, "hold": "foh",
-           "solver": "auto", "rate_reference": "derivative", "smoothing_sigma": scenario.sigma, "rate_margin": 0.9,
+           "solver": "auto", "rate_reference": "zero", "smoothing_sigma": scenario.sigma, "rate_margin": 0.9,
            "tuning": report}
     header = ("# Heading MPC settings of the camera controller (thesis §5.3), written by scripts/tune_mpc.py.\n"
               "# weights: h_p, h_u and mu_psi, mu_r, mu_rdot, mu_du of (5.17)-(5.18), tuned by PSO (5.28)-(5.29).\n"

@@ -109,18 +109,18 @@ def test_osqp_and_explicit_law_agree_when_no_bound_is_active():
 
 
 def test_bounds_are_respected_with_osqp_when_active():
-    auto = _mpc("auto", u_max=0.05)
+    auto = _mpc("auto", u_max=0.02)
     x = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
     z = np.column_stack([np.full(auto.hp, 1.0), np.zeros(auto.hp), np.zeros(auto.hp)])
     unconstrained = auto.explicit(x, z)
-    assert np.abs(unconstrained).max() > 0.05
+    assert np.abs(unconstrained).max() > 0.02
     sol = auto.solve(x, z)
     assert sol.solver == "osqp" and sol.active
-    assert np.abs(sol.sequence).max() <= 0.05 + 1e-7
+    assert np.abs(sol.sequence).max() <= 0.02 + 1e-7
     # the bounded optimum costs more than the unconstrained one and less than its clipped copy
     def cost(U):
         return 0.5 * U @ auto.H @ U + auto.linear_term(x, z) @ U
-    assert cost(unconstrained) <= cost(sol.sequence) <= cost(np.clip(unconstrained, -0.05, 0.05)) + 1e-12
+    assert cost(unconstrained) <= cost(sol.sequence) <= cost(np.clip(unconstrained, -0.02, 0.02)) + 1e-12
 
 
 def test_tuned_ramp_response_stays_in_the_template_without_over_or_undershoot():

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from scipy.spatial.transform import Rotation
 
 from cinecopter_ros.camera.mpc import MpcWeights
 from cinecopter_ros.camera.nmfc import HeadingNMFC
@@ -32,7 +33,7 @@ class CameraControlConfig:
     u_max: float = 3.0  # rad/s^2, bound (5.19) on the yaw action reference
     hold: str = "foh"  # foh (thesis) or zoh (the rejected variant, for comparisons)
     solver: str = "auto"  # auto | explicit | osqp
-    rate_reference: str = "derivative"  # r_ref, rdot_ref of the preview: derivatives of psi_ref, or zero
+    rate_reference: str = "zero"  # r_ref, rdot_ref of the preview: zero (thesis), or derivatives of psi_ref
     smoothing_sigma: float = DEFAULT_SIGMA  # s, non-causal low-pass of pitch/roll/zoom
     rate_margin: float = 0.9  # the reference is rate-limited to this fraction of the camera rate
     model: YawVirtualModel | None = None  # default: identified from the drone's physics file
@@ -117,6 +118,20 @@ def euler_rates_to_world(yaw, pitch, roll, yaw_rate, pitch_rate, roll_rate) -> n
     return np.array([0.0, 0.0, yaw_rate]) + Rz[:, 1] * pitch_rate + Rzy[:, 0] * roll_rate
 
 
+def slew_from(start: float, target, max_steps) -> np.ndarray:
+    """y[0] = start, y[k] = y[k-1] + clip(target[k] - y[k-1], +-max_steps[k-1]) (the per-axis clamp (5.21))."""
+    target = np.asarray(target, float)
+    y = np.empty_like(target)
+    y[0] = start
+    for k in range(1, target.size):
+        d = target[k] - y[k - 1]
+        if abs(d) <= max_steps[k - 1] and abs(target[k - 1] - y[k - 1]) < 1e-12:
+            y[k:] = target[k:]  # caught up: the rest of the reference is already rate-limited
+            break
+        y[k] = y[k - 1] + min(max_steps[k - 1], max(-max_steps[k - 1], d))
+    return y
+
+
 class CameraController:
     """Args: validated plan (FlightPlan), its trajectory, the DroneProfile, a CameraControlConfig, and the heading
     the virtual model starts from (default: the reference's first value; a re-plan passes the current heading so
@@ -139,10 +154,38 @@ class CameraController:
         self.zoom = UndersampledSmoother(t, self.track.zoom, c.T_mpc, c.smoothing_sigma)
         self.model = c.model or identify_from_profile(profile)
         self.nmfc = HeadingNMFC(self.model, c.control_period, c.K, c.weights, c.u_max, c.hold, c.solver,
-                                start_heading, c.rate_reference)
+                                start_heading, c.rate_reference, rate_limit=self.track.rate_limit)
         self.duration = float(t[-1])
         self.conditions = list(self.track.conditions)
         self._yaw_t, self._yaw_v = t, self.track.yaw
+        self._last_t = None
+        self._R_out = None
+        self.output_limited = 0
+        self.camera_rate = math.radians(profile.camera_rate_deg_s)
+        if initial_heading is not None and abs(initial_heading - self.track.yaw[0]) > 1e-9:
+            # hand-over from another plan: reach the new reference at the rate limit, never by a jump
+            self._yaw_v = slew_from(start_heading, self.track.yaw, self.track.rate_limit * np.diff(t))
+            self.conditions.append(f"heading hand-over from {math.degrees(start_heading):.1f} deg to the plan's "
+                                   f"{math.degrees(self.track.yaw[0]):.1f} deg at the rate limit")
+
+    def _limit_output(self, R, w):
+        """Last guard of the rate bound on what is published: the yaw (MPC) and pitch/roll (filter) are smoothed
+        separately, and near a look-down (pitch ~ 90 deg, where yaw and roll turn about the same axis) their
+        combination can exceed what each respects. Clamp the step from the last output on the geodesic."""
+        if self._R_out is None:
+            self._R_out = R
+            return R, w
+        d = Rotation.from_matrix(self._R_out.T @ R).as_rotvec()  # body-frame step
+        a = float(np.linalg.norm(d))
+        step = self.camera_rate * self.config.control_period * (1.0 - 1e-9)  # strictly within the bound
+        if a > step:
+            self.output_limited += 1
+            R = self._R_out @ Rotation.from_rotvec(d * (step / a)).as_matrix()
+            w = self._R_out @ (d * (step / a)) / self.config.control_period  # world frame
+        elif np.linalg.norm(w) > self.camera_rate:
+            w = w * (self.camera_rate * (1.0 - 1e-9) / np.linalg.norm(w))
+        self._R_out = R
+        return R, w
 
     def yaw_reference(self, times):
         return np.interp(times, self._yaw_t, self._yaw_v)
@@ -151,15 +194,24 @@ class CameraController:
         tt = float(trajectory_time)
         if not math.isfinite(tt):
             raise ValueError(f"trajectory time must be finite, got {trajectory_time!r}")
-        h = self.nmfc.step(self.yaw_reference, tt)
+        frozen = self._last_t is None or tt <= self._last_t
+        if frozen:
+            # the trajectory time does not advance (before the mission, holds, a paused executor): preview a
+            # frozen reference, so the camera stays still instead of anticipating a motion that is not coming
+            psi = float(self.yaw_reference(tt))
+            h = self.nmfc.step(lambda times: np.full(np.shape(times), psi), tt)
+        else:
+            h = self.nmfc.step(self.yaw_reference, tt)
+        self._last_t = tt
         pitch, roll = float(self.pitch(tt)), float(self.roll(tt))
-        moving = 0.0 <= tt < self.duration  # the smoothed rates are those of a reference that advances
+        moving = not frozen and 0.0 <= tt < self.duration  # rates of a reference that advances
         p_rate = float(self.pitch.rate(tt)) if moving else 0.0
         r_rate = float(self.roll.rate(tt)) if moving else 0.0
         zoom = float(self.zoom(tt))
         z_rate = float(self.zoom.rate(tt)) if moving else 0.0
         R = _rz(h.heading) @ _ry(pitch) @ _rx(roll)
         w = euler_rates_to_world(h.heading, pitch, roll, h.yaw_rate, p_rate, r_rate)
+        R, w = self._limit_output(R, w)
         return CameraCommand(h.heading, h.yaw_rate, h.yaw_acceleration, h.feedforward, h.heading, pitch, roll, R, w,
                              zoom, z_rate, h.solve_time)
 

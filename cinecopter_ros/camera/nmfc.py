@@ -34,7 +34,7 @@ class HeadingNMFC:
 
     def __init__(self, model: YawVirtualModel, Ts: float = 0.01, K: int = 10, weights: MpcWeights | None = None,
                  u_max: float = 3.0, hold: str = "foh", solver: str = "auto", initial_heading: float = 0.0,
-                 rate_reference: str = "derivative"):
+                 rate_reference: str = "zero", rate_limit: float = math.inf):
         if hold not in ("foh", "zoh"):
             raise ValueError(f"NMFC hold: must be foh or zoh, got {hold!r}")
         if rate_reference not in ("derivative", "zero"):
@@ -44,6 +44,9 @@ class HeadingNMFC:
         self.model, self.Ts, self.K, self.hold = model, float(Ts), int(K), hold
         self.T_mpc = self.Ts * self.K
         self.rate_reference = rate_reference
+        if not rate_limit > 0:
+            raise ValueError(f"NMFC rate_limit: must be > 0 rad/s, got {rate_limit!r}")
+        self.rate_limit = float(rate_limit)
         A, B, C, D = model.matrices()
         self.C = C
         self.F, self.G = model.discretize(self.Ts)
@@ -65,12 +68,20 @@ class HeadingNMFC:
         self.last_solution = None
 
     def preview(self, reference: Callable[[np.ndarray], np.ndarray], t: float) -> np.ndarray:
-        """Stacked z_ref[k+i], i = 1..h_p: (psi_ref, r_ref, rdot_ref) at t + i T_MPC (rates by central differences
-        of the previewed heading, or zero)."""
+        """Stacked z_ref[k+i], i = 1..h_p: (psi_ref, r_ref, rdot_ref) at t + i T_MPC. ``zero`` (default, the
+        thesis' "minimise r and r_dot", notes §3.11): r_ref = rdot_ref = 0; ``derivative``: central differences of
+        the previewed heading (tracks ramps with less weight on psi, but then a heading offset decays slowly)."""
         hp = self.mpc.hp
         T = self.T_mpc
         times = t + T * np.arange(0, hp + 2)
         psi = np.asarray(reference(times), float)
+        if math.isfinite(self.rate_limit):
+            # (5.21) on the preview, from the virtual model's own heading: a jump of the reference (a jump of the
+            # trajectory time, a re-plan) becomes a turn at the rate limit instead of a fast swing
+            step = self.rate_limit * T
+            psi[0] = self.x[0]
+            for i in range(1, psi.size):
+                psi[i] = psi[i - 1] + min(step, max(-step, psi[i] - psi[i - 1]))
         z = np.zeros((hp, 3))
         z[:, 0] = psi[1:hp + 1]
         if self.rate_reference == "derivative":

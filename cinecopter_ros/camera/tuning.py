@@ -62,8 +62,10 @@ def tuning_cost(psi, ideal, scenario: RampScenario, reference) -> dict:
 
 
 def simulate_scenario(model: YawVirtualModel, weights: MpcWeights, scenario: RampScenario, Ts: float = 0.01,
-                      K: int = 10, hold: str = "foh", u_max: float = 3.0) -> dict:
-    nmfc = HeadingNMFC(model, Ts, K, weights, u_max=u_max, hold=hold, solver="explicit")
+                      K: int = 10, hold: str = "foh", u_max: float = 3.0, rate_reference: str = "zero",
+                      initial_offset: float = 0.0) -> dict:
+    nmfc = HeadingNMFC(model, Ts, K, weights, u_max=u_max, hold=hold, solver="explicit",
+                       initial_heading=initial_offset, rate_reference=rate_reference)
     t, ideal = scenario.ideal(Ts)
     out = nmfc.simulate(scenario.reference, 0.0, t.size)
     out["ideal"], out["reference"] = ideal, scenario.reference(t)

@@ -118,6 +118,9 @@ class CameraControllerNode(Node):
         controller = self._controller_for(msg.plan_id) if msg.plan_id else None
         if controller is not None and math.isfinite(msg.trajectory_time):
             self.publish(msg.header.stamp, controller.step(msg.trajectory_time))
+            if controller.output_limited:
+                self._report(f"limited:{msg.plan_id}", f"plan {msg.plan_id}: camera output clamped to the rate "
+                             f"limit (a jump of the references at t = {msg.trajectory_time:.2f} s)")
             self.hold_heading = None
             return
         # no references: keep the camera still (heading held, level, last zoom)

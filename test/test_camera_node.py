@@ -1,0 +1,124 @@
+"""The camera controller node as its own process over DDS: driven by a plan, a trajectory and flat setpoints."""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from conftest import wait_until
+
+from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
+from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
+from cinecopter_ros.flightplan.api import parse_and_validate
+from cinecopter_ros.planning.backends import plan_with
+from cinecopter_ros.profiles import load_profile
+from cinecopter_ros.ros.flightplan_msgs import plan_to_msg
+from cinecopter_ros.ros.qos import LATCHED, STREAM
+from cinecopter_ros.ros.trajectory_msgs import trajectory_to_msg
+
+ROOT = Path(__file__).resolve().parents[1]
+NODE = "cinecopter_ros.nodes.camera_controller"
+PARAMS = "config/camera_controller.yaml"
+PLAN = (ROOT / "config" / "plans" / "example1.yaml").read_text()
+
+
+def _stamp(msg, k):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 50 + k // 100, (k % 100) * 10_000_000
+
+
+def _k(stamp):
+    return (stamp.sec - 50) * 100 + round(stamp.nanosec / 10_000_000)
+
+
+class Rig:
+    def __init__(self, client):
+        from cinecopter_msgs.msg import FlightPlan
+        from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
+
+        n = client.node
+        self.client = client
+        self.plan_pub = n.create_publisher(FlightPlan, "/flight_plan/active", LATCHED)
+        self.traj_pub = n.create_publisher(TrajectoryMsg, "/trajectory/active", LATCHED)
+        self.sp = n.create_publisher(FlatSetpoint, "/mission/flat_setpoint", STREAM)
+        self.heading, self.camera = {}, {}
+        n.create_subscription(HeadingReference, "/camera/heading_reference",
+                              lambda m: self.heading.setdefault(_k(m.header.stamp), m), STREAM)
+        n.create_subscription(CameraReference, "/camera/reference",
+                              lambda m: self.camera.setdefault(_k(m.header.stamp), m), STREAM)
+
+    def connected(self, timeout=20.0):
+        def ok():
+            self.client.spin_for(0.05)
+            return self.sp.get_subscription_count() > 0 and self.client.node.count_publishers(
+                "/camera/heading_reference") > 0 and self.client.node.count_publishers("/camera/reference") > 0
+        assert wait_until(ok, timeout), "camera controller not discovered"
+        self.client.spin_for(0.3)
+
+    def step(self, k, trajectory_time, plan_id="plan-1", traj=None, timeout=5.0):
+        m = FlatSetpoint(plan_id=plan_id, trajectory_time=float(trajectory_time))
+        _stamp(m, k)
+        m.header.frame_id = "map"
+        if traj is not None:
+            p, v, a = (traj.evaluate(trajectory_time, q) for q in range(3))
+            m.position.x, m.position.y, m.position.z = map(float, p)
+            m.velocity.x, m.velocity.y, m.velocity.z = map(float, v)
+            m.acceleration.x, m.acceleration.y, m.acceleration.z = map(float, a)
+        self.sp.publish(m)
+        deadline = time.monotonic() + timeout
+        while (k not in self.heading or k not in self.camera) and time.monotonic() < deadline:
+            self.client.executor.spin_once(timeout_sec=0.01)
+        return k in self.heading and k in self.camera
+
+
+def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start_node, ros_client):
+    result = parse_and_validate(PLAN)
+    traj = plan_with("bspline", result.prepared).trajectory
+    node = start_node(NODE, "--params-file", PARAMS)
+    rig = Rig(ros_client)
+    rig.connected()
+    rig.plan_pub.publish(plan_to_msg(result, "plan-1", PLAN))
+    rig.traj_pub.publish(trajectory_to_msg(traj, "plan-1"))
+    assert wait_until(lambda: (ros_client.spin_for(0.05), "camera references ready" in node.output())[1], 30), \
+        node.output()
+    # the same controller in this process, stepped at the same trajectory times, gives the same references
+    core = CameraController(result.plan, traj, load_profile("bebop2"),
+                            CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml"))
+    times = np.concatenate([np.zeros(20), np.arange(0.0, 4.0, 0.01), np.arange(10.0, 12.0, 0.01)])
+    for k, t in enumerate(times):
+        assert rig.step(k, t, traj=traj), f"no reference for setpoint {k}\n{node.output()}"
+        c = core.step(t)
+        h, cam = rig.heading[k], rig.camera[k]
+        assert math.remainder(h.heading - c.heading, 2 * math.pi) == 0.0 or \
+            abs(math.remainder(h.heading - c.heading, 2 * math.pi)) < 1e-9
+        assert abs(h.yaw_rate - c.yaw_rate) < 1e-9 and abs(h.feedforward - c.feedforward) < 1e-9
+        q = [cam.orientation.x, cam.orientation.y, cam.orientation.z, cam.orientation.w]
+        np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), c.orientation, atol=1e-9)
+        assert abs(cam.zoom - c.zoom) < 1e-9
+        w = np.array([cam.angular_velocity.x, cam.angular_velocity.y, cam.angular_velocity.z])
+        assert np.degrees(np.linalg.norm(w)) <= 20.0
+        assert h.header.stamp == cam.header.stamp and h.header.frame_id == "map"
+    assert -math.pi <= min(h.heading for h in rig.heading.values())
+    assert max(h.heading for h in rig.heading.values()) <= math.pi  # wrapped on the topic
+
+
+def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_client):
+    node = start_node(NODE, "--params-file", PARAMS)
+    rig = Rig(ros_client)
+    rig.connected()
+    for k in range(30):
+        m_heading = 0.8
+        msg = FlatSetpoint(plan_id="unknown", trajectory_time=k * 0.01, heading=m_heading)
+        _stamp(msg, k)
+        rig.sp.publish(msg)
+        deadline = time.monotonic() + 5
+        while k not in rig.heading and time.monotonic() < deadline:
+            ros_client.executor.spin_once(timeout_sec=0.01)
+        assert k in rig.heading, node.output()
+    headings = {round(h.heading, 12) for h in rig.heading.values()}
+    assert headings == {0.8}  # held at the setpoint heading, no motion
+    assert all(h.yaw_rate == 0.0 and h.feedforward == 0.0 for h in rig.heading.values())
+    assert "no flight plan" in node.output()  # the condition is reported
+    assert node.alive()
