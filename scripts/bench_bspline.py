@@ -235,9 +235,9 @@ def main(argv=None):
     for m in (11, 13, 15, 19, 23, 31):
         res, med, _ = timed(line, BSplineOptions(control_points=m), max(1, args.repeat // 2))
         rows.append([m, f"{res.duration:.3f}", f"{res.duration - 104.3:+.3f}", res.iterations, f"{med:.3f}",
-                     "yes" if res.verification.passed else "NO"])
+                     "yes" if res.verification.passed else "NO", "yes" if res.fallback else "no"])
     print("100 m line at 1 m/s, a <= 1, j <= 0.3, s <= 0.5 (time-optimal about 104.3 s):")
-    table(["control points", "duration s", "vs 104.3", "iter", "median s", "verified"], rows)
+    table(["control points", "duration s", "vs 104.3", "iter", "median s", "verified", "fallback"], rows)
 
     # Horizon steps on the 9-piece plan.
     b2 = plans["benchmark2"]

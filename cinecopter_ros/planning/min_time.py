@@ -155,13 +155,13 @@ class MinTimeNLP:
                     rel = col - W[:, i]
                     lat = ca.vertcat(ca.dot(E[:, 2 * i], rel), ca.dot(E[:, 2 * i + 1], rel))
                     r_eff = rc[i] - s.corridor_margin
-                    g.append((ca.dot(lat, lat) - r_eff * r_eff) / (rc[i] * rc[i]))
+                    g.append((ca.dot(lat, lat) - r_eff * r_eff) / (2.0 * rc[i]))  # ≈ metres, like the prism rows
                     ubg += [0.0] * 3
                     kinds += [f"corridor:{i + 1}"] * 3
             if lay.end_types[i] == "sphere":
                 r_eff = rad[i + 1] - s.sphere_margin
                 diff = P[:, -1] - W[:, i + 1]
-                g.append(ca.dot(diff, diff) - r_eff * r_eff)
+                g.append((ca.dot(diff, diff) - r_eff * r_eff) / (2.0 * rad[i + 1]))  # ≈ metres
                 ubg.append(0.0)
                 kinds.append(f"sphere:{i + 1}")
             bounds = [nu[i], lim[0], lim[1], lim[2]]

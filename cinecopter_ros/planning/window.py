@@ -11,9 +11,11 @@ from .min_time import SubProblem, get_nlp
 from .options import BSplineOptions
 from .piecewise import PieceLayout, pack, reduce_pieces
 
-# The NLP keeps 1e-6 of margin on each constraint; a returned point is accepted if it violates the tightened
-# constraints by less than this (IPOPT's own tolerance), which still leaves it strictly inside the true ones.
-ACCEPT_VIOLATION = 1e-7
+# The NLP keeps a margin of 1e-6 (m, or relative for the derivative bounds, 2e-6 on their squared form) on each
+# constraint; a returned point is accepted if the compact reconstruction violates the tightened constraints by less
+# than this (the lifted equalities are solved to ~1e-9, which moves the rebuilt points slightly), so it is still
+# strictly inside the true constraints. The independent verifier has the last word.
+ACCEPT_VIOLATION = 5e-7
 
 
 @dataclass

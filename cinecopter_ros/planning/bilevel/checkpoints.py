@@ -39,7 +39,7 @@ class CheckpointValues:
 class CheckpointConstraints:
     def __init__(self, speeds, a_max: float, j_max: float, s_max: float | None, degree: int, checkpoints: int,
                  drag=(0.0, 0.0, 0.0), wind=(0.0, 0.0, 0.0), factors: dict | None = None,
-                 speed_constraint: bool = True):
+                 speed_constraint: bool = True, fixed_start: bool = False):
         self.speeds = np.asarray(speeds, dtype=float)
         self.N = self.speeds.size
         self.n = degree
@@ -53,6 +53,9 @@ class CheckpointConstraints:
         base = {"speed": self.speeds, "acceleration": a_max * ones, "jerk": j_max * ones,
                 "snap": (s_max or 0.0) * ones}
         self.bounds = {k: base[k] * np.asarray(factors.get(k, ones), dtype=float) for k in self.kinds}
+        # A constrained start (§3.7.3) imposes velocity and acceleration at the first checkpoint: those rows do
+        # not depend on Δt (the previous horizon step checked them) and are left out.
+        self.fixed_start = fixed_start
 
     def derivatives(self, C, dt, order: int, dC=None):
         """ϱ^(order)(t_ij) (N, J, 3) and, with dC (N, 3, n+1, N), its derivative (N, J, 3, N)."""
@@ -81,6 +84,12 @@ class CheckpointConstraints:
             else:
                 q, dq = self.derivatives(C, dt, 3 if kind == "jerk" else 4, dC)
             b2 = self.bounds[kind][:, None] ** 2
+            if self.fixed_start and kind in ("speed", "acceleration"):
+                q = q.copy()
+                q[0, 0] = 0.0
+                if dq is not None:
+                    dq = dq.copy()
+                    dq[0, 0] = 0.0
             den = np.sum(q * q, axis=2) + EPS ** 2 * b2
             gs.append((0.5 * np.log(den / b2)).ravel())
             if dC is not None:

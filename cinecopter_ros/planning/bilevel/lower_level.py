@@ -317,7 +317,7 @@ class LowerLevel:
         prob = osqp.OSQP()
         # Moderate accuracy is enough: OSQP only proposes the active set, which the KKT re-solve certifies.
         prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=self.o.osqp_eps,
-                   eps_rel=self.o.osqp_eps, max_iter=20000, polishing=True, adaptive_rho=True)
+                   eps_rel=self.o.osqp_eps, max_iter=4000, polishing=True, adaptive_rho=True)
         res = prob.solve(raise_error=False)
         status = str(res.info.status).lower()
         if ("solved" not in status and "maximum iterations" not in status) or res.x is None or \
@@ -329,7 +329,7 @@ class LowerLevel:
         strong = y > 1e-4 * max(1e-12, np.abs(y).max(initial=0.0))
         return np.flatnonzero(strong & (slack < 1e-3 * scale))
 
-    def _active_set(self, Ps, qs, Es, es, active, rounds: int = 12):
+    def _active_set(self, Ps, qs, Es, es, active, rounds: int = 25):
         """Solve the KKT system on ``active`` and refine it (add violated rows, drop negative multipliers) until
         the KKT conditions hold; None if they do not within ``rounds``."""
         active = np.unique(np.asarray(active, dtype=int))

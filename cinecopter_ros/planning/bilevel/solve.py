@@ -1,6 +1,7 @@
 """One bi-level solve of a window, its fallback, and the waypoint horizon (thesis §3.6, §3.7.2–§3.7.3)."""
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -11,7 +12,7 @@ from .checkpoints import CheckpointConstraints
 from .initialization import bang_off_bang, initial_durations
 from .lower_level import LowerLevel
 from .options import BilevelOptions
-from .upper_level import solve_durations, time_scale_until_feasible
+from .upper_level import NEAR_FEASIBLE, solve_durations, time_scale_until_feasible
 from .window import Window
 
 
@@ -49,15 +50,24 @@ class WindowResult:
         return np.array([(c @ derivative_row(1.0, l, n)) / d ** l for l in range(order_max + 1)])
 
 
-def make_constraints(window: Window, limits, options: BilevelOptions, factors: dict | None = None):
+# The SQP stops within NEAR_FEASIBLE (log-excess) of its bounds; solving against bounds tightened by twice that
+# makes the result feasible for the true bounds at a cost of 0.02 % in duration.
+SQP_MARGIN = float(np.exp(-2.0 * NEAR_FEASIBLE))
+
+
+def make_constraints(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
+                     margin: float = 1.0):
     legs = np.asarray(window.legs) - 1
-    fac = None
+    N = len(legs)
+    fac = {k: np.full(N, margin) for k in ("speed", "acceleration", "jerk", "snap")}
     if factors:
-        fac = {k: np.asarray(v, dtype=float)[legs] for k, v in factors.items()}
+        fac = {k: margin * np.asarray(factors.get(k, np.ones(len(factors[k]))), dtype=float)[legs]
+               for k in fac if k in factors} | {k: v for k, v in fac.items() if k not in factors}
     return CheckpointConstraints(window.speeds, limits.max_acceleration, limits.max_jerk,
                                  limits.max_snap if options.bound_snap else None, options.degree,
                                  options.checkpoints, options.drag_vector(), options.wind, fac,
-                                 speed_constraint=options.variant == "min_jerk" or options.contouring_speed_constraint)
+                                 speed_constraint=options.variant == "min_jerk" or options.contouring_speed_constraint,
+                                 fixed_start=window.types[0] == "constrained")
 
 
 def hover_check(limits, options: BilevelOptions, factor: float = 1.0) -> str | None:
@@ -80,6 +90,7 @@ def solve_window(window: Window, limits, options: BilevelOptions, factors: dict 
     lengths = window.lengths()
     lower = LowerLevel(window, options)
     cons = make_constraints(window, limits, options, factors)
+    cons_sqp = make_constraints(window, limits, options, factors, SQP_MARGIN)
     if dt0 is None:
         dt0 = initial_durations(options.initialization, lengths, window.speeds, limits.max_acceleration,
                                 options.arbitrary_duration)
@@ -89,13 +100,28 @@ def solve_window(window: Window, limits, options: BilevelOptions, factors: dict 
     notes = [f"SQP {res.status} after {res.iterations} iterations"]
     if res.feasible and res.solution is not None:
         dt, sol = res.dt, res.solution
-        # The SQP tolerates tol_feasibility; a last common stretch makes every checkpoint hold exactly.
-        if res.max_violation > 0.0:
-            fixed = time_scale_until_feasible(lower, cons, dt)
+        # Checked against the true bounds; a residual (not expected, given the margin) is removed by a common
+        # stretch when one can remove it.
+        viol = cons.evaluate(sol.coefficients(options.degree), dt).max_violation
+        if viol > 0.0:
+            fixed = time_scale_until_feasible(lower, cons, dt, max_rounds=3)
+            if fixed is None:  # e.g. a jerk fixed by a constrained start: re-solve inside the margin
+                res2 = solve_durations(lower, cons_sqp, dt, options.variant, options.eps_dt,
+                                       options.max_iterations, options.timeout_s, options.tol_feasibility,
+                                       options.tol_step)
+                if res2.feasible and res2.solution is not None:
+                    notes.append("re-solved with bounds tightened by 0.02 % (SQP residual)")
+                    res = dataclasses.replace(res, iterations=res.iterations + res2.iterations)
+                    dt, sol = res2.dt, res2.solution
+                    viol = cons.evaluate(sol.coefficients(options.degree), dt).max_violation
+                fixed = time_scale_until_feasible(lower, cons, dt, max_rounds=3) if viol > 0 else (dt, sol, None)
             if fixed is not None:
                 dt, sol, _ = fixed
+                viol = 0.0
+            else:
+                notes.append(f"checkpoint residual {viol:.2g} (relative) left after the SQP")
         return WindowResult(dt, sol.coefficients(options.degree), res.iterations, time.perf_counter() - t0,
-                            res.status, False, res.converged, float(np.sum(dt0)), 0.0, res.lower_solves,
+                            res.status, False, res.converged, float(np.sum(dt0)), viol, res.lower_solves,
                             res.osqp_calls, notes)
     fixed = time_scale_until_feasible(lower, cons, bang_off_bang(lengths, window.speeds, limits.max_acceleration))
     if fixed is None:

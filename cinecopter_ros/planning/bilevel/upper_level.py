@@ -139,7 +139,7 @@ def _qp_step(gs, B, g, Js, rho, smin, F, M):
         prob = osqp.OSQP()
         AA = sp.vstack([sp.csc_matrix(A), sp.eye(N + 1)], format="csc")
         prob.setup(sp.triu(sp.csc_matrix(H)).tocsc(), gq, AA, np.concatenate([np.full(m, -np.inf), lbx]),
-                   np.concatenate([-g, ubx]), verbose=False, eps_abs=1e-9, eps_rel=1e-9, max_iter=50000,
+                   np.concatenate([-g, ubx]), verbose=False, eps_abs=1e-8, eps_rel=1e-8, max_iter=20000,
                    polishing=True)
         r = prob.solve(raise_error=False)
         if r.x is None or "solved" not in str(r.info.status).lower() or not np.all(np.isfinite(r.x)):
@@ -251,7 +251,7 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
     return SQPResult(dt, sol, it, False, False, status, f, viol, ev.solves, ev.osqp, history)
 
 
-def time_scale_until_feasible(lower: LowerLevel, cons: CheckpointConstraints, dt, max_rounds: int = 60):
+def time_scale_until_feasible(lower: LowerLevel, cons: CheckpointConstraints, dt, max_rounds: int = 30):
     """Stretch all durations by a common factor c ≥ 1 until every checkpoint constraint holds (g ≤ 0).
 
     For the minimum-jerk QP a common factor leaves the normalised coefficients unchanged and divides the r-th
@@ -267,5 +267,6 @@ def time_scale_until_feasible(lower: LowerLevel, cons: CheckpointConstraints, dt
         vals = cons.evaluate(sol.coefficients(lower.n), dt)
         if vals.max_violation <= 0.0:
             return dt, sol, vals
-        dt *= np.exp(vals.max_violation) * (1.0 + 1e-9)
+        # At least 0.1 % per round: a residual that stretching barely reduces must not take many solves.
+        dt *= max(np.exp(vals.max_violation) * (1.0 + 1e-9), 1.0 + 1e-3 if _ > 2 else 1.0)
     return None
