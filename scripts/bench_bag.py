@@ -47,8 +47,8 @@ PUBLISHER = textwrap.dedent("""
     end = time.time() + 60
     while time.time() < end and not all(p.get_subscription_count() > 0 for p in pubs):
         time.sleep(0.05)
+    time.sleep(1.5)  # the publisher sees the match first; let the recorder's side match too
     print("MATCHED", flush=True)
-    time.sleep(0.5)
     msg = Float64()
     counts = [0] * len(pubs)
     period = len(pubs) / rate          # one message per topic per tick
@@ -176,7 +176,7 @@ def replay_fidelity(bag: Path, env: dict, max_seconds: float) -> dict:
                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     _readline(sub, "READY", 60)
     player = subprocess.Popen([PY, "-m", "cinecopter_ros.nodes.player_node", "--ros-args", "-p", f"bag:={bag}",
-                               "-p", "wait_for_subscribers:=20.0", "-p", f"topics:=[{','.join(topics)}]"],
+                               "-p", "wait_for_subscribers:=20.0", "-p", "delay:=1.0", "-p", f"topics:=[{','.join(topics)}]"],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     got = json.loads(_readline(sub, "RESULT ", max_seconds + 120))
     player.send_signal(signal.SIGINT)

@@ -118,7 +118,7 @@ def _play(bag: Path, env, sub_spec: dict | None, *params: str):
 
 def test_replay_same_topics_same_counts_with_clock_from_the_bag(bag, env):
     spec = {"topics": TOPICS, "clock": True}
-    player, res = _play(bag, env, spec, "wait_for_subscribers:=10.0", "clock:=50.0")
+    player, res = _play(bag, env, spec, "wait_for_subscribers:=10.0", "delay:=1.0", "clock:=50.0")
     assert player.returncode == 0, player.stderr
     assert res["counts"] == {"/test/odom": 100, "/test/pose": 100, "/test/latched": 1}
     # the bag's own /clock is replaced by the player's bag-time clock
@@ -133,7 +133,7 @@ def test_replay_same_topics_same_counts_with_clock_from_the_bag(bag, env):
 
 def test_rate_factor_and_topic_filter(bag, env):
     spec = {"topics": [t for t in TOPICS if t["name"] == "/test/pose"], "clock": True}
-    player, res = _play(bag, env, spec, "wait_for_subscribers:=10.0", "clock:=50.0", "rate:=4.0",
+    player, res = _play(bag, env, spec, "wait_for_subscribers:=10.0", "delay:=1.0", "clock:=50.0", "rate:=4.0",
                         "topics:=[/test/pose]")
     assert player.returncode == 0, player.stderr
     assert res["counts"] == {"/test/pose": 100}
@@ -145,7 +145,7 @@ def test_rate_factor_and_topic_filter(bag, env):
 
 def test_replay_of_the_bags_own_clock_without_clock_option(bag, env):
     spec = {"topics": [{"name": "/test/odom", "type": "nav_msgs/msg/Odometry", "expect": 100}], "clock": True}
-    player, res = _play(bag, env, spec, "wait_for_subscribers:=10.0", "rate:=5.0", "topics:=[/test/odom,/clock]")
+    player, res = _play(bag, env, spec, "wait_for_subscribers:=10.0", "delay:=1.0", "rate:=5.0", "topics:=[/test/odom,/clock]")
     assert player.returncode == 0, player.stderr
     assert res["counts"]["/test/odom"] == 100
     values = [v for _w, v in res["clock"]]

@@ -52,6 +52,8 @@ PUBLISHER = textwrap.dedent("""
     end = time.time() + spec.get("wait", 30.0)
     while time.time() < end and not all(p.get_subscription_count() > 0 for _, _, p in live):
         time.sleep(0.05)
+    # the publisher sees the match first; give the recorder's side time to match too (slow under load)
+    time.sleep(spec.get("settle", 1.5))
     print("MATCHED", flush=True)
     n = max([t.get("count", 0) for t, _, _ in live] + [0])
     period = 1.0 / spec.get("rate", 100.0)
@@ -116,6 +118,7 @@ def _stop(proc, sig=signal.SIGINT, timeout: float = 20.0):
     except subprocess.TimeoutExpired:
         proc.kill()
         out, err = proc.communicate()
+        raise AssertionError(f"no exit within {timeout} s of signal {sig}: {err[-3000:]}") from None
     return proc.returncode, out, err
 
 
@@ -212,7 +215,7 @@ def test_type_change_mid_recording_is_refused_with_a_warning(tmp_path, env):
     assert json.loads(_wait_line(a, "DONE ")) == {"/test/changing": 20}
     a.wait(timeout=20)
     b = _publisher({"name": "pub_b", "topics": [{"name": "/test/changing", "type": "std_msgs/msg/Int32",
-                                                 "count": 20}], "rate": 50.0, "wait": 3.0, "linger": 1.0}, env)
+                                                 "count": 20}], "rate": 50.0, "wait": 3.0, "settle": 0.0, "linger": 3.0}, env)
     _wait_line(b, "DONE ")
     b.wait(timeout=20)
     code, _o, err = _stop(rec, signal.SIGTERM)  # SIGTERM finalizes like SIGINT
@@ -236,6 +239,7 @@ SIM = textwrap.dedent("""
     end = time.time() + 30
     while time.time() < end and data.get_subscription_count() == 0:
         time.sleep(0.05)
+    time.sleep(1.5)  # let the recorder's side of the match settle too
     c = Clock()
     for i in range(150):               # sim time 1000.00 s .. 1001.49 s, 10 ms steps, paced at 100 Hz
         c.clock.sec, c.clock.nanosec = divmod(1000_000_000_000 + i * 10_000_000, 1_000_000_000)

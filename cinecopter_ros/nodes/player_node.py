@@ -109,12 +109,12 @@ class PlayerNode(Node):
 def run(params: dict | None = None, args: list[str] | None = None) -> int:
     """Play the bag once (or in a loop until SIGINT/SIGTERM); ``params`` override ROS parameters."""
     overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
-    context = rclpy.Context()
-    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    node = None
     try:
+        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = PlayerNode(overrides, context=context)
         except BagError as exc:
@@ -140,12 +140,12 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
         stop.wait(0.5)
         return 0
     finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
         if node is not None:
             node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def main(argv: list[str] | None = None) -> None:

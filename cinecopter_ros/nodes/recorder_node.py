@@ -55,7 +55,8 @@ _PARAMS = {
 
 
 class RecorderNode(Node):
-    def __init__(self, parameter_overrides: list[Parameter] | None = None, context=None):
+    def __init__(self, parameter_overrides: list[Parameter] | None = None, context=None,
+                 stop: threading.Event | None = None):
         super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides or [])
         p = {}
         for name, (ptype, default) in _PARAMS.items():
@@ -78,7 +79,7 @@ class RecorderNode(Node):
         writer = BagWriter(p["output"], compression=p["compression"], chunk_size=int(p["chunk_size"]),
                            flush_interval=float(p["flush_interval"]), overwrite=bool(p["overwrite"]))
         self.recorder = Recorder(writer, selector, warn=lambda m: self.get_logger().warning(m))
-        self.stop = threading.Event()
+        self.stop = stop or threading.Event()
         self._subs: dict[str, object] = {}        # topic -> subscription
         self._seen: dict[str, str] = {}           # topic -> type handled (recorded or skipped)
         self._clock = self.get_clock()
@@ -157,40 +158,40 @@ class RecorderNode(Node):
 def run(params: dict | None = None, args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM or ``duration``; ``params`` override ROS parameters."""
     overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+    # Our handlers, from before the node exists until the file is closed: a signal at any point
+    # ends the recording through finish(), never by the default action halfway through a write.
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     context = rclpy.Context()
-    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
+        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
         try:
-            node = RecorderNode(overrides, context=context)
+            node = RecorderNode(overrides, context=context, stop=stop)
         except (ValueError, BagError) as exc:
             print(f"bag record: {exc}", file=sys.stderr)
             return 1 if isinstance(exc, BagError) else 2
-        stop = node.stop
-        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        if node.params["executor"] == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor(context=context)
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
         try:
-            if node.params["executor"] == "events":
-                from rclpy.experimental import EventsExecutor
-                executor = EventsExecutor(context=context)
-            else:
-                from rclpy.executors import SingleThreadedExecutor
-                executor = SingleThreadedExecutor(context=context)
-            executor.add_node(node)
-            try:
-                while not stop.is_set() and context.ok():
-                    executor.spin_once(timeout_sec=0.1)
-            finally:
-                executor.remove_node(node)
-                executor.shutdown()
+            while not stop.is_set() and context.ok():
+                executor.spin_once(timeout_sec=0.1)
         finally:
-            for s, h in previous.items():
-                signal.signal(s, h)
+            executor.remove_node(node)
+            executor.shutdown()
         return node.finish()
     finally:
         if node is not None:
             node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def main(argv: list[str] | None = None) -> None:
