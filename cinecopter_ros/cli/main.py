@@ -39,8 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
             if exc.name == name:
                 continue
             raise
-        adder = getattr(module, "add_parser", None) or getattr(module, "add_bag_parser", None)
-        adder(sub)
+        if hasattr(module, "add_bag_parser"):
+            bag = sub.add_parser("bag", help="record, inspect, replay and repair MCAP bags")
+            module.add_bag_parser(bag.add_subparsers(dest="bag_command", required=True, parser_class=_Parser))
+        else:
+            module.add_parser(sub)
     return parser
 
 

@@ -28,6 +28,7 @@ class FlightPlanServer(Node):
         super().__init__("flight_plan_server")
         store_dir = self.declare_parameter("store_dir", "").value or str(run_dir() / "plans")
         self.max_waypoints = int(self.declare_parameter("max_waypoints", 500).value)
+        self.default_drone = str(self.declare_parameter("default_drone", "bebop2").value)
         self.geofence = {
             "z_min": float(self.declare_parameter("geofence.z_min", 0.0).value),
             "z_max": float(self.declare_parameter("geofence.z_max", 120.0).value),
@@ -46,7 +47,8 @@ class FlightPlanServer(Node):
             self.publish_active()
 
     def _validate(self, text: str):
-        return parse_and_validate(text, max_waypoints=self.max_waypoints, geofence=self.geofence)
+        return parse_and_validate(text, max_waypoints=self.max_waypoints, geofence=self.geofence,
+                                  default_drone=self.default_drone)
 
     def _message_of(self, plan_id: str) -> FlightPlan | None:
         stored = self.store.get(plan_id)

@@ -72,7 +72,7 @@ class SimulatorNode(Node):
         self.sim = Simulator.from_dict(profile.physical, home=home, yaw=yaw,
                                        wind=WindModel(wind, gusts if gusts > 0 else None, seed),
                                        zoom_range=(profile.zoom_min, profile.zoom_max))
-        self.lockstep = Lockstep(window, max_wait)
+        self.lockstep = Lockstep(window, max_wait, self.period)
         self.lock = threading.Lock()
         self.error = ""
         self.worst = {"position_error": 0.0, "thrust_direction_error": 0.0, "ground_angle": 0.0}

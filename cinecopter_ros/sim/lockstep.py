@@ -1,8 +1,9 @@
 """Lockstep of the simulated clock with the reference publishers (no rclpy).
 
 When the real-time factor is unbounded, the clock advances by one period only after every reference topic that
-published during the last ``window`` seconds of simulation time has delivered its message for the current period
-(stamp >= now), waiting at most ``max_wait`` seconds of wall time. A topic that misses the wait is dropped from the
+published during the last ``window`` seconds of simulation time has delivered its message for the previous period
+(stamp >= now - period: the message computed for the previous step may still be in flight for this one, which
+pipelines the graph instead of serialising every node on every step), waiting at most ``max_wait`` seconds of wall time. A topic that misses the wait is dropped from the
 set (it re-joins with its next message), so a dead node slows the graph by at most one wait, and the failsafes of
 the autopilot take over.
 """
@@ -13,8 +14,8 @@ import time
 
 
 class Lockstep:
-    def __init__(self, window: float = 0.5, max_wait: float = 1.0):
-        self.window, self.max_wait = window, max_wait
+    def __init__(self, window: float = 0.5, max_wait: float = 1.0, period: float = 0.01):
+        self.window, self.max_wait, self.period = window, max_wait, period
         self.cond = threading.Condition()
         self.last_stamp: dict[str, float] = {}  # topic -> stamp (sim s) of its newest message
         self.dropped: set[str] = set()
@@ -27,7 +28,7 @@ class Lockstep:
 
     def _waiting_for(self, now: float) -> list[str]:
         return [topic for topic, stamp in self.last_stamp.items()
-                if topic not in self.dropped and now - self.window <= stamp < now - 1e-9]
+                if topic not in self.dropped and now - self.window <= stamp < now - self.period - 1e-9]
 
     def wait(self, now: float) -> list[str]:
         """Block until every live topic delivered for ``now``; return the topics dropped by this wait."""
