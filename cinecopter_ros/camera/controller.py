@@ -175,10 +175,11 @@ class CameraController:
         if self._R_out is None:
             self._R_out = R
             return R, w
-        d = Rotation.from_matrix(self._R_out.T @ R).as_rotvec()  # body-frame step
-        a = float(np.linalg.norm(d))
+        M = self._R_out.T @ R  # body-frame step
         step = self.camera_rate * self.config.control_period * (1.0 - 1e-9)  # strictly within the bound
-        if a > step:
+        if 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1.0) < math.cos(step):  # angle of the step > bound (trace test)
+            d = Rotation.from_matrix(M).as_rotvec()
+            a = float(np.linalg.norm(d))
             self.output_limited += 1
             R = self._R_out @ Rotation.from_rotvec(d * (step / a)).as_matrix()
             w = self._R_out @ (d * (step / a)) / self.config.control_period  # world frame
