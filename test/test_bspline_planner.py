@@ -212,3 +212,33 @@ def test_cylinder_corridor_and_compact_form_options():
     compact = plan_bspline(LINE, BSplineOptions(lifted=False))
     assert_verified(compact)
     assert compact.duration == pytest.approx(104.78, abs=0.02)
+
+
+def _random_plan(rng):
+    n = int(rng.integers(1, 6))
+    pts = [rng.uniform(-20, 20, 3) + [0, 0, 30]]
+    for i in range(n):
+        d = rng.choice([0.2, 1.0, 5.0, 20.0, 60.0])
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        if rng.random() < 0.2:
+            u = np.array([0.0, 0.0, rng.choice([-1.0, 1.0])])  # vertical leg
+        if rng.random() < 0.15 and i > 0:
+            u = -(pts[-1] - pts[-2]) / np.linalg.norm(pts[-1] - pts[-2])  # 180° turn
+        pts.append(pts[-1] + d * u)
+    types = ["stop"] + [str(rng.choice(["lock", "sphere", "stop"], p=[0.4, 0.45, 0.15])) for _ in range(n - 1)] + ["stop"]
+    dist = [np.linalg.norm(pts[i + 1] - pts[i]) for i in range(n)]
+    radii = [0.0] + [min(rng.uniform(0.1, 3), dist[i - 1] / 3, dist[i] / 3) if types[i] == "sphere" else 0.0
+                     for i in range(1, n)] + [0.0]
+    lim = Limits(*rng.choice([[1.0, 0.3, 0.5], [4.0, 4.0, 2.0], [2.0, 1.0, 0.2]]))
+    return make_prepared(pts, types, radii, rng.uniform(0.5, 8, n), rng.uniform(0.1, 3, n), lim)
+
+
+def test_random_plans_are_verified():
+    rng = np.random.default_rng(2024)
+    for _ in range(10):
+        p = _random_plan(rng)
+        for horizon in ([0, 2] if len(p.legs) > 2 else [0]):
+            res = plan_bspline(p, BSplineOptions(horizon=horizon))
+            assert_verified(res)
+            assert res.duration >= duration_lower_bound(p) - 1e-9

@@ -68,6 +68,7 @@ class SolveOutcome:
     iterations: int
     solve_time_s: float
     max_violation: float  # of the NLP's own constraints at x (<= 0 means satisfied with its margins)
+    geometric_violation: float = 0.0  # corridor and sphere rows only
 
 
 class MinTimeNLP:
@@ -298,6 +299,13 @@ class MinTimeNLP:
             v = max(v, float(np.max(gv - self.ubg_compact)))
         return v
 
+    def geometric_violation(self, x, p) -> float:
+        """Largest violation of the corridor and sphere rows only (a time stretch cannot repair those)."""
+        x = np.asarray(x, dtype=float)[:self.n_compact]
+        gv = np.asarray(self.g_function(x, p)).ravel() - self.ubg_compact
+        mask = np.array([k.startswith(("corridor", "sphere")) for k in self.kinds], dtype=bool)
+        return float(np.max(gv[mask])) if mask.any() else -np.inf
+
     def solve(self, sub: SubProblem, x0: np.ndarray, timeout_s: float = 10.0) -> SolveOutcome:
         """IPOPT from the compact point x0; returns the compact part of the solution."""
         p = self.parameters(sub)
@@ -313,7 +321,7 @@ class MinTimeNLP:
         x = np.asarray(res["x"]).ravel()[:self.n_compact]
         return SolveOutcome(x=x, success=bool(stats.get("success", False)), status=str(stats.get("return_status")),
                             iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,
-                            max_violation=self.violation(x, p))
+                            max_violation=self.violation(x, p), geometric_violation=self.geometric_violation(x, p))
 
     def control_points(self, sub: SubProblem, x) -> list[np.ndarray]:
         """Full control points of every piece at x (the same reconstruction as inside the NLP)."""

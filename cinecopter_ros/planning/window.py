@@ -16,6 +16,8 @@ from .piecewise import PieceLayout, pack, reduce_pieces
 # than this (the lifted equalities are solved to ~1e-9, which moves the rebuilt points slightly), so it is still
 # strictly inside the true constraints. The independent verifier has the last word.
 ACCEPT_VIOLATION = 5e-7
+# Largest excess on the (squared, normalised) derivative rows repaired by a time stretch (c − 1 ≈ 1e-3 at most).
+DERIVATIVE_REPAIR = 1e-3
 
 
 @dataclass
@@ -83,7 +85,11 @@ def solve_window(layout: PieceLayout, sub: SubProblem, options: BSplineOptions, 
     out = nlp.solve(sub, x0, options.timeout_s)
     init_T = float(sum(np.sum(d) for d in dtaus0))
     # A point IPOPT did not certify (failure, time-out) is not used even if feasible: the fallback is returned.
-    accepted = out.success and np.all(np.isfinite(out.x)) and out.max_violation <= ACCEPT_VIOLATION
+    # Derivative rows may be violated slightly more: with knot steps near Δτ_min the lifted equalities' ~1e-9
+    # residual is amplified by 1/Δτ^l in the rebuilt snap; the common time stretch below removes that exactly.
+    ns = layout.N * layout.n_steps
+    accepted = (out.success and bool(np.all(np.isfinite(out.x))) and out.geometric_violation <= ACCEPT_VIOLATION
+                and out.max_violation <= DERIVATIVE_REPAIR and float(np.min(out.x[:ns])) >= 0.5 * options.dtau_min)
     if accepted:
         pieces = nlp.control_points(sub, out.x)
         dtaus = [np.asarray(out.x[i * layout.n_steps:(i + 1) * layout.n_steps]) for i in range(layout.N)]
