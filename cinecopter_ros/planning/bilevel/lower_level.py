@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.linalg import lu_factor, lu_solve
 from scipy.sparse.linalg import splu
 
 from .basis import checkpoint_taus, derivative_row, gram
@@ -60,31 +59,6 @@ class LowerSolution:
     def coefficients(self, degree: int) -> np.ndarray:
         """(N, 3, n+1) normalised-time coefficients."""
         return self.x.reshape(len(self.dt), 3, degree + 1)
-
-
-DENSE_KKT_MAX = 900  # KKT systems up to this size are factorised densely (LAPACK): faster than SuperLU there
-
-
-class _DenseLU:
-    """LU of the KKT matrix [[P, Eᵀ, G_Aᵀ], [E, 0, 0], [G_A, 0, −δI]] (scipy.linalg), with SuperLU's solve()."""
-
-    def __init__(self, Ps, Es, GA):
-        nx, me, ma = Ps.shape[0], Es.shape[0], GA.shape[0]
-        K = np.zeros((nx + me + ma, nx + me + ma))
-        K[:nx, :nx] = Ps.toarray()
-        E = Es.toarray()
-        G = GA.toarray()
-        K[:nx, nx:nx + me] = E.T
-        K[nx:nx + me, :nx] = E
-        K[:nx, nx + me:] = G.T
-        K[nx + me:, :nx] = G
-        K[nx + me:, nx + me:] = -1e-12 * np.eye(ma)
-        self._lu = lu_factor(K, check_finite=True)
-        if not np.all(np.isfinite(self._lu[0])) or np.min(np.abs(np.diag(self._lu[0]))) == 0.0:
-            raise np.linalg.LinAlgError("singular KKT matrix")
-
-    def solve(self, rhs):
-        return lu_solve(self._lu, rhs)
 
 
 def _block(piece: int, axis: int, n: int) -> slice:
@@ -363,15 +337,13 @@ class LowerLevel:
         for _ in range(rounds):
             GA = self.G[active]
             # −δI on the active block keeps K invertible if two active rows are (nearly) dependent.
+            # (SuperLU: dense LAPACK was slower here, its threads competing on a loaded machine.)
             rhs = np.concatenate([-qs, es, self.h[active]])
             try:
-                if self.nx + self.m_eq + active.size <= DENSE_KKT_MAX:
-                    lu = _DenseLU(Ps, Es, GA)
-                else:
-                    reg = sp.diags(np.full(active.size, -1e-12)) if active.size else None
-                    lu = splu(sp.bmat([[Ps, Es.T, GA.T], [Es, None, None], [GA, None, reg]], format="csc"))
+                reg = sp.diags(np.full(active.size, -1e-12)) if active.size else None
+                lu = splu(sp.bmat([[Ps, Es.T, GA.T], [Es, None, None], [GA, None, reg]], format="csc"))
                 z = lu.solve(rhs)
-            except (RuntimeError, np.linalg.LinAlgError, ValueError):
+            except (RuntimeError, ValueError):
                 return None
             if not np.all(np.isfinite(z)):
                 return None
