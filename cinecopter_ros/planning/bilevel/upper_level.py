@@ -55,9 +55,15 @@ class _Evaluator:
         self.osqp = 0
 
     def point(self, dt, jac: bool):
-        sol = self.lower.solve(dt)
-        self.solves += 1
-        self.osqp += sol.osqp_calls
+        """(lower solution, checkpoint values, J, ∇J); the Jacobians only with ``jac`` (reusing the last solve)."""
+        last = getattr(self, "_last", None)
+        if last is not None and np.array_equal(last[0], dt):
+            sol = last[1]
+        else:
+            sol = self.lower.solve(dt)
+            self.solves += 1
+            self.osqp += sol.osqp_calls
+            self._last = (np.array(dt, dtype=float), sol)
         n = self.lower.n
         C = sol.coefficients(n)
         dC = None
@@ -74,7 +80,7 @@ class _Evaluator:
 
 _QP_CACHE: dict = {}
 NEAR_FEASIBLE = 1e-4  # log-excess (0.01 %) accepted at convergence, then removed by a common stretch
-TOL_GAIN = 1e-6  # relative objective decrease predicted by the sub-problem below which the SQP stops
+TOL_GAIN = 2e-5  # relative objective decrease predicted by the sub-problem below which the SQP stops
 
 
 @contextlib.contextmanager
@@ -205,12 +211,16 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
         while alpha >= 1e-3:
             trial = np.maximum(dt * np.exp(alpha * y), eps_dt)
             try:
-                tsol, tvals, tf, tgf = ev.point(trial, True)
+                tsol, tvals, tf, tgf = ev.point(trial, False)  # the Jacobian only once accepted
             except LowerLevelError:
                 alpha *= 0.5
                 continue
             tv = tvals.max_violation
-            if merit(tf, tv) <= phi0 + 1e-4 * alpha * min(slope, 0.0) or (tv <= tol_feasibility and tf <= f):
+            # Armijo on the merit, or (against the Maratos effect near the solution) any decrease of J that
+            # stays within NEAR_FEASIBLE of the bounds, which the final stretch removes.
+            if merit(tf, tv) <= phi0 + 1e-4 * alpha * min(slope, 0.0) or \
+                    (tv <= max(tol_feasibility, min(viol, NEAR_FEASIBLE)) and tf <= f):
+                tsol, tvals, tf, tgf = ev.point(trial, True)
                 accepted = (trial, tsol, tvals, tf, tgf)
                 break
             alpha *= 0.5
