@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from conftest import ROOT, wait_until
 
 
@@ -26,10 +28,25 @@ def test_graph_up_status_down_leaves_no_process(tmp_path, ros_domain):
     status = json.loads(cinecopter("graph", "status", "--json", env=env).stdout)["nodes"]
     assert {name: info["pid"] for name, info in status.items() if info["alive"]} == pids
 
-    # The graph answers: the flight-plan server lists (no) plans through its service.
+    # The graph answers: the flight-plan server lists (no) plans, takes one, and latches it for any subscriber.
     listed = cinecopter("plan", "list", "--json", env=env)
     assert listed.returncode == 0, listed.stderr
     assert json.loads(listed.stdout)["plan_ids"] == []
+    submitted = cinecopter("plan", "submit", str(ROOT / "config/plans/example1.yaml"), "--activate", env=env)
+    assert submitted.returncode == 0, submitted.stderr
+    plan_id = submitted.stdout.strip()
+    assert plan_id
+    got = cinecopter("plan", "get", plan_id, env=env)
+    assert got.returncode == 0 and got.stdout == (ROOT / "config/plans/example1.yaml").read_text()
+    assert cinecopter("plan", "get", "plan-9999", env=env).returncode == 1
+    topics = json.loads(cinecopter("topic", "list", "--json", env=env).stdout)
+    assert topics["/flight_plan/active"] == ["cinecopter_msgs/msg/FlightPlan"]
+    assert topics["/flight_plan/markers"] == ["visualization_msgs/msg/MarkerArray"]
+    echo = cinecopter("topic", "echo", "/flight_plan/active", "--count", "1", "--json", env=env)
+    assert echo.returncode == 0, echo.stderr
+    active = json.loads(echo.stdout.splitlines()[0])
+    assert active["plan_id"] == plan_id and len(active["waypoints"]) == 4
+    assert cinecopter("plan", "activate", "plan-9999", env=env).returncode == 1
 
     down = cinecopter("graph", "down", "--json", env=env)
     assert down.returncode == 0
@@ -52,3 +69,28 @@ def test_usage_error_exits_2(tmp_path):
     result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "plan", "frobnicate"],
                             cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
+
+
+@pytest.mark.parametrize("content, code, needle", [
+    (None, 0, None),  # the example itself
+    ("format: cinecopter/flight-plan/v1\nname: x\nwaypoints: []\n", 1, "waypoints"),
+    ("format: [oops", 1, "yaml"),
+    ("# " + "x" * (1024 * 1024) + "\n", 1, "1 MiB"),
+])
+def test_plan_validate_exit_codes_and_json(tmp_path, content, code, needle):
+    path = ROOT / "config/plans/example1.yaml"
+    if content is not None:
+        path = tmp_path / "plan.yaml"
+        path.write_text(content)
+    result = cinecopter("plan", "validate", str(path), "--json", env=dict(os.environ))
+    assert result.returncode == code, result.stderr
+    doc = json.loads(result.stdout)
+    assert doc["valid"] is (code == 0)
+    if needle:
+        assert any(needle.lower() in e.lower() for e in doc["errors"]), doc
+        assert all(line.startswith("error: ") for line in result.stderr.splitlines() if line)
+
+
+def test_plan_validate_missing_file_exits_1(tmp_path):
+    result = cinecopter("plan", "validate", str(tmp_path / "nope.yaml"), env=dict(os.environ))
+    assert result.returncode == 1 and "no such file" in result.stderr
