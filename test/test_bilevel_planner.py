@@ -232,3 +232,24 @@ def test_dispatcher_and_command_line(tmp_path):
     assert doc["duration_s"] == pytest.approx(T_GRID, abs=1e-3)
     assert doc["limits"]["max_speed_per_segment"] == [1.0]
     assert doc["samples"][-1]["t"] == pytest.approx(doc["duration_s"])
+
+
+def test_receding_replan_from_a_constrained_state_is_continuous():
+    from cinecopter_ros.planning.bilevel.backend import replan_from_state
+
+    prep = load("benchmark1")
+    out = plan(prep, PlannerSettings())
+    traj = out.trajectory
+    t_k = traj.pieces[0].t0 + 0.6 * (traj.pieces[0].t1 - traj.pieces[0].t0)  # mid leg 1
+    p, v, a = (traj.evaluate(t_k, q) for q in range(3))
+    re = replan_from_state(prep, 1, p, np.array([v, a]), min_first_duration=2.0)
+    assert re.trajectory is not None, re.message
+    new = re.trajectory
+    assert [pc.segment for pc in new.pieces] == [1, 2, 3]
+    for q, ref in enumerate((p, v, a)):  # C² with the state it starts from
+        assert np.linalg.norm(new.evaluate(0.0, q) - ref) < 1e-8
+    assert new.pieces[0].t1 - new.pieces[0].t0 >= 2.0 - 1e-9
+    assert np.linalg.norm(new.evaluate(new.duration, 0) - prep.waypoints[-1].position) < 1e-8
+    assert_checkpoints_hold(new, prep)
+    bad = replan_from_state(prep, 7, p, np.array([v, a]))
+    assert bad.trajectory is None and "leg 7" in bad.message

@@ -200,3 +200,58 @@ def plan(prepared, settings=None, options: BilevelOptions | None = None):
     """The dispatcher's entry point (``planning.backends.BACKENDS["bilevel"]``): PlannerSettings in (horizon,
     timeout_s, wind, dense_safe; control_points is the B-spline's), PlannerOutcome out."""
     return plan_detailed(prepared, settings, options).outcome
+
+
+def replan_from_state(prepared, leg: int, position, derivatives, settings=None,
+                      options: BilevelOptions | None = None, min_first_duration: float = 0.0):
+    """Receding re-solve from a constrained waypoint (§3.7.3), for on-line use.
+
+    The drone flies leg ``leg`` (1-based) with state ``position`` (3,) and ``derivatives`` (L, 3) (velocity,
+    acceleration for L = 2); the remainder of its stop-to-stop sub-plan (legs leg..b) is re-planned from that
+    state, the first piece lasting at least ``min_first_duration`` (thesis: computation time + margin). Returns a
+    PlannerOutcome whose trajectory starts at t = 0 and flies legs leg..b (guarantee checkpoints, dense excess of
+    those pieces); nothing escapes as an exception."""
+    settings = settings or _backends().PlannerSettings()
+    t_start = time.perf_counter()
+    try:
+        opts = options_from_settings(settings, options)
+        problems = _check_prepared(prepared)
+        if problems:
+            return PlannerOutcome(None, "invalid plan: " + "; ".join(problems))
+        subs = [(a, b) for a, b in prepared.subplans() if a < leg <= b]
+        if not subs or prepared.legs[leg - 1].hold > 0:
+            return PlannerOutcome(None, f"leg {leg}: not a flight leg of this plan (1..{len(prepared.legs)})")
+        a, b = subs[0]
+        state = np.asarray(derivatives, dtype=float)
+        pos = np.asarray(position, dtype=float)
+        if pos.shape != (3,) or state.shape != (opts.continuity, 3) or not (np.all(np.isfinite(pos)) and
+                                                                           np.all(np.isfinite(state))):
+            return PlannerOutcome(None, f"state: position (3,) and derivatives ({opts.continuity}, 3) must be finite")
+        full = window_of(prepared, leg - 1, b)
+        types = ("constrained",) + full.types[1:]
+        win = Window(full.waypoints, types, full.radii, full.corridor_radii, full.speeds, full.legs, state, pos)
+        reason = hover_check(prepared.limits, opts)
+        if reason:
+            return PlannerOutcome(None, f"infeasible: {reason}")
+        hr = solve_receding(win, prepared.limits, opts, None, None, float(min_first_duration))
+        pieces, t = [], 0.0
+        q = np.arange(opts.degree + 1)[:, None]
+        for j, (c, d) in enumerate(zip(hr.coefficients, hr.dt)):
+            pieces.append(PolynomialPiece(t, t + float(d), c.T / d ** q, leg + j))
+            t += float(d)
+        traj = _trajectory(prepared, pieces, hr.fallback)
+        from .dense import piece_supremum
+        lim = prepared.limits
+        excess = {"speed": 0.0, "acceleration": 0.0, "jerk": 0.0}
+        for p in pieces:
+            for kind in excess:
+                bound = prepared.legs[p.segment - 1].speed if kind == "speed" else getattr(lim, "max_" + kind)
+                sup, _ = piece_supremum(p, kind, opts.drag_vector(), np.asarray(opts.wind, dtype=float))
+                excess[kind] = max(excess[kind], sup / bound - 1.0)
+        return PlannerOutcome(traj, f"{'fallback: ' if hr.fallback else ''}re-planned legs {leg}..{b} from the "
+                              f"state: {traj.duration:.3f} s", time.perf_counter() - t_start, hr.iterations,
+                              {}, excess)
+    except (InfeasibleWindow, ValueError) as exc:
+        return PlannerOutcome(None, f"infeasible: {exc}", time.perf_counter() - t_start)
+    except Exception as exc:  # noqa: BLE001
+        return PlannerOutcome(None, f"planning error: {type(exc).__name__}: {exc}", time.perf_counter() - t_start)

@@ -80,9 +80,11 @@ def hover_check(limits, options: BilevelOptions, factor: float = 1.0) -> str | N
 
 
 def solve_window(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
-                 dt0=None) -> WindowResult:
+                 dt0=None, min_durations=None) -> WindowResult:
     """Bi-level solve of one window; falls back to the BOB initial guess stretched until the checkpoint
-    constraints hold (flagged) when the SQP ends without a feasible iterate. Raises InfeasibleWindow."""
+    constraints hold (flagged) when the SQP ends without a feasible iterate. ``min_durations`` (N,) raise the
+    lower bounds ε of (3.49) piece by piece (e.g. Δt_1 ≥ computation time + margin for on-line use, §3.7.3).
+    Raises InfeasibleWindow."""
     t0 = time.perf_counter()
     problems = window.check()
     if problems:
@@ -94,8 +96,11 @@ def solve_window(window: Window, limits, options: BilevelOptions, factors: dict 
     if dt0 is None:
         dt0 = initial_durations(options.initialization, lengths, window.speeds, limits.max_acceleration,
                                 options.arbitrary_duration)
-    dt0 = np.maximum(np.asarray(dt0, dtype=float), options.eps_dt)
-    res = solve_durations(lower, cons, dt0, options.variant, options.eps_dt, options.max_iterations,
+    eps = np.full(window.pieces, options.eps_dt)
+    if min_durations is not None:
+        eps = np.maximum(eps, np.asarray(min_durations, dtype=float))
+    dt0 = np.maximum(np.asarray(dt0, dtype=float), eps)
+    res = solve_durations(lower, cons, dt0, options.variant, eps, options.max_iterations,
                           options.timeout_s, options.tol_feasibility, options.tol_step)
     notes = [f"SQP {res.status} after {res.iterations} iterations"]
     if res.feasible and res.solution is not None:
@@ -106,7 +111,7 @@ def solve_window(window: Window, limits, options: BilevelOptions, factors: dict 
         if viol > 0.0:
             fixed = time_scale_until_feasible(lower, cons, dt, max_rounds=3)
             if fixed is None:  # e.g. a jerk fixed by a constrained start: re-solve inside the margin
-                res2 = solve_durations(lower, cons_sqp, dt, options.variant, options.eps_dt,
+                res2 = solve_durations(lower, cons_sqp, dt, options.variant, eps,
                                        options.max_iterations, options.timeout_s, options.tol_feasibility,
                                        options.tol_step)
                 if res2.feasible and res2.solution is not None:
@@ -123,7 +128,8 @@ def solve_window(window: Window, limits, options: BilevelOptions, factors: dict 
         return WindowResult(dt, sol.coefficients(options.degree), res.iterations, time.perf_counter() - t0,
                             res.status, False, res.converged, float(np.sum(dt0)), viol, res.lower_solves,
                             res.osqp_calls, notes)
-    fixed = time_scale_until_feasible(lower, cons, bang_off_bang(lengths, window.speeds, limits.max_acceleration))
+    fixed = time_scale_until_feasible(lower, cons, np.maximum(bang_off_bang(lengths, window.speeds,
+                                                                            limits.max_acceleration), eps))
     if fixed is None:
         raise InfeasibleWindow(f"SQP: {res.status}; the stretched BOB guess is not feasible either")
     dt, sol, _ = fixed
@@ -148,13 +154,15 @@ class HorizonResult:
 
 
 def solve_receding(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
-                   dt0=None) -> HorizonResult:
+                   dt0=None, min_first_duration: float = 0.0) -> HorizonResult:
     """Waypoint horizon N_w (§3.7.3): N − N_w + 1 steps over N_w pieces each, the last waypoint of each horizon
     forced to stop; keep the first piece, restart from a constrained waypoint at its end state κ; the last step
     keeps all its pieces. Warm start: the previous durations shifted, plus (3.55) for the new piece."""
     Nw, N, L = options.horizon, window.pieces, options.continuity
+    first_min = np.zeros(N)
+    first_min[0] = min_first_duration
     if Nw < 1 or N <= Nw:
-        r = solve_window(window, limits, options, factors, dt0)
+        r = solve_window(window, limits, options, factors, dt0, first_min)
         return HorizonResult(r.dt, r.coefficients, [r])
     W = window.waypoints
     dts, coeffs, steps = [], [], []
@@ -173,7 +181,7 @@ def solve_receding(window: Window, limits, options: BilevelOptions, factors: dic
         if prev is not None:
             new = bang_off_bang(sub.lengths()[-1:], sub.speeds[-1:], limits.max_acceleration)
             guess = np.concatenate([prev.dt[1:], new])
-        r = solve_window(sub, limits, options, factors, guess)
+        r = solve_window(sub, limits, options, factors, guess, first_min[s:s + Nw] if s == 0 else None)
         steps.append(r)
         last = s == N - Nw
         keep = Nw if last else 1

@@ -160,6 +160,7 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
     """SQP in s = log Δt (keeps Δt > 0 and makes the stretched constraints linear); see the module docstring."""
     t_end = time.perf_counter() + timeout_s
     ev = _Evaluator(lower, cons, variant)
+    eps_dt = np.asarray(eps_dt, dtype=float)  # scalar or per piece
     dt = np.maximum(np.asarray(dt0, dtype=float), eps_dt)
     try:
         sol, vals, f, gf = ev.point(dt, True)
