@@ -126,3 +126,19 @@ def test_euler_rates_to_world_matches_finite_differences():
     R1 = Rotation.from_euler("ZYX", a + h * rates)
     w_fd = (R1 * R0.inv()).as_rotvec() / h  # world-frame angular velocity
     np.testing.assert_allclose(euler_rates_to_world(*a, *rates), w_fd, atol=1e-6)
+
+
+def test_skipped_setpoints_do_not_slow_the_virtual_model():
+    """A graph that delivers every other setpoint: stepping 2 periods per call gives the same references."""
+    text = (ROOT / "config" / "plans" / "example1.yaml").read_text()
+    r, traj = planned(text)
+    every = CameraController(r.plan, traj, load_profile(r.drone), TUNED)
+    skipping = CameraController(r.plan, traj, load_profile(r.drone), TUNED)
+    times = np.arange(0.0, 8.0, 0.01)
+    full = [every.step(t) for t in times]
+    half = [skipping.step(times[0])] + [skipping.step(t, periods=2) for t in times[2::2]]
+    for k, c in zip(range(0, times.size, 2), half):
+        assert abs(c.heading - full[k].heading) < 1e-12 and abs(c.feedforward - full[k].feedforward) < 1e-12
+        np.testing.assert_allclose(c.orientation, full[k].orientation, atol=1e-12)
+    with pytest.raises(ValueError, match="periods"):
+        skipping.step(8.0, periods=0)

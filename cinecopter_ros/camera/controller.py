@@ -168,7 +168,7 @@ class CameraController:
             self.conditions.append(f"heading hand-over from {math.degrees(start_heading):.1f} deg to the plan's "
                                    f"{math.degrees(self.track.yaw[0]):.1f} deg at the rate limit")
 
-    def _limit_output(self, R, w):
+    def _limit_output(self, R, w, periods: int = 1):
         """Last guard of the rate bound on what is published: the yaw (MPC) and pitch/roll (filter) are smoothed
         separately, and near a look-down (pitch ~ 90 deg, where yaw and roll turn about the same axis) their
         combination can exceed what each respects. Clamp the step from the last output on the geodesic."""
@@ -176,13 +176,14 @@ class CameraController:
             self._R_out = R
             return R, w
         M = self._R_out.T @ R  # body-frame step
-        step = self.camera_rate * self.config.control_period * (1.0 - 1e-9)  # strictly within the bound
+        dt = self.config.control_period * periods
+        step = self.camera_rate * dt * (1.0 - 1e-9)  # strictly within the bound
         if 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1.0) < math.cos(step):  # angle of the step > bound (trace test)
             d = Rotation.from_matrix(M).as_rotvec()
             a = float(np.linalg.norm(d))
             self.output_limited += 1
             R = self._R_out @ Rotation.from_rotvec(d * (step / a)).as_matrix()
-            w = self._R_out @ (d * (step / a)) / self.config.control_period  # world frame
+            w = self._R_out @ (d * (step / a)) / dt  # world frame
         elif np.linalg.norm(w) > self.camera_rate:
             w = w * (self.camera_rate * (1.0 - 1e-9) / np.linalg.norm(w))
         self._R_out = R
@@ -191,18 +192,27 @@ class CameraController:
     def yaw_reference(self, times):
         return np.interp(times, self._yaw_t, self._yaw_v)
 
-    def step(self, trajectory_time: float) -> CameraCommand:
+    def step(self, trajectory_time: float, periods: int = 1) -> CameraCommand:
+        """Advance ``periods`` control periods (the setpoints' stamps tell how many elapsed: a graph that skips a
+        setpoint must not slow the virtual model down) to the trajectory time ``trajectory_time``."""
         tt = float(trajectory_time)
         if not math.isfinite(tt):
             raise ValueError(f"trajectory time must be finite, got {trajectory_time!r}")
+        if int(periods) != periods or periods < 1:
+            raise ValueError(f"periods must be a positive integer, got {periods!r}")
+        periods = int(periods)
         frozen = self._last_t is None or tt <= self._last_t
-        if frozen:
-            # the trajectory time does not advance (before the mission, holds, a paused executor): preview a
-            # frozen reference, so the camera stays still instead of anticipating a motion that is not coming
-            psi = float(self.yaw_reference(tt))
-            h = self.nmfc.step(lambda times: np.full(np.shape(times), psi), tt)
-        else:
-            h = self.nmfc.step(self.yaw_reference, tt)
+        solve_time = 0.0
+        for i in range(1, periods + 1):
+            if frozen:
+                # the trajectory time does not advance (before the mission, holds, a paused executor): preview a
+                # frozen reference, so the camera stays still instead of anticipating a motion that is not coming
+                psi = float(self.yaw_reference(tt))
+                h = self.nmfc.step(lambda times: np.full(np.shape(times), psi), tt)
+            else:
+                ti = self._last_t + (tt - self._last_t) * i / periods
+                h = self.nmfc.step(self.yaw_reference, ti)
+            solve_time += h.solve_time
         self._last_t = tt
         pitch, roll = float(self.pitch(tt)), float(self.roll(tt))
         moving = not frozen and 0.0 <= tt < self.duration  # rates of a reference that advances
@@ -212,9 +222,9 @@ class CameraController:
         z_rate = float(self.zoom.rate(tt)) if moving else 0.0
         R = _rz(h.heading) @ _ry(pitch) @ _rx(roll)
         w = euler_rates_to_world(h.heading, pitch, roll, h.yaw_rate, p_rate, r_rate)
-        R, w = self._limit_output(R, w)
+        R, w = self._limit_output(R, w, periods)
         return CameraCommand(h.heading, h.yaw_rate, h.yaw_acceleration, h.feedforward, h.heading, pitch, roll, R, w,
-                             zoom, z_rate, h.solve_time)
+                             zoom, z_rate, solve_time)
 
     def run(self, times) -> dict:
         """Step through trajectory times (one per control period): arrays of the commands (tests, benchmarks)."""

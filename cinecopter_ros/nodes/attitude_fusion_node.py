@@ -49,6 +49,7 @@ class AttitudeFusionNode(Node):
         self.cameras: collections.OrderedDict = collections.OrderedDict()  # stamp -> CameraReference
         self.last_camera_time = -math.inf
         self.last_camera = None
+        self.last_heading = None
         self.last_warn = -math.inf
         self.att_pub = self.create_publisher(QuaternionStamped, "/attitude/reference", STREAM)
         self.gimbal_pub = self.create_publisher(JointState, "/gimbal/command", STREAM)
@@ -69,16 +70,17 @@ class AttitudeFusionNode(Node):
         with self.lock:
             camera_alive = now - self.last_camera_time <= self.camera_timeout
             # pending setpoints whose heading reference never came (camera controller lost): fuse them anyway
-            old = [key for key in self.setpoints if now - (key[0] + key[1] * 1e-9) > 0.05]
+            old = [key for key in self.setpoints if now - (key[0] + key[1] * 1e-9) > self.camera_timeout]
             stale = [self.setpoints.pop(key) for key in old]
+            last_heading = self.last_heading
             if camera_alive and k not in self.headings:
                 self._push(self.setpoints, k, msg)  # its heading reference is on the way
                 todo = None
             else:
                 todo = (msg, self.headings.pop(k, None), self._camera(k))
             last_camera = self.last_camera
-        for sp in stale:
-            self.fuse(sp, None, last_camera)
+        for sp in stale:  # the camera controller skipped these: its latest heading, not the plan's raw one
+            self.fuse(sp, last_heading, last_camera)
         if todo is not None:
             self.fuse(*todo)
 
@@ -90,6 +92,7 @@ class AttitudeFusionNode(Node):
         k = _key(msg.header.stamp)
         with self.lock:
             self.last_camera_time = max(self.last_camera_time, _sec(msg.header.stamp))
+            self.last_heading = msg
             setpoint = self.setpoints.pop(k, None)
             if setpoint is None:
                 self._push(self.headings, k, msg)

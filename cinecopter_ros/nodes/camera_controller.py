@@ -49,6 +49,8 @@ class CameraControllerNode(Node):
         self.hold_heading: float | None = None
         self.last_heading: float | None = None
         self.last_zoom = 1.0
+        self.last_stamp: float | None = None
+        self.last_cmd = None
         self.reported: set = set()
         latched = MutuallyExclusiveCallbackGroup()
         self.create_subscription(FlightPlan, "/flight_plan/active", self.on_plan, LATCHED, callback_group=latched)
@@ -117,7 +119,18 @@ class CameraControllerNode(Node):
     def on_setpoint(self, msg: FlatSetpoint) -> None:
         controller = self._controller_for(msg.plan_id) if msg.plan_id else None
         if controller is not None and math.isfinite(msg.trajectory_time):
-            self.publish(msg.header.stamp, controller.step(msg.trajectory_time))
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            periods = 1
+            if self.last_stamp is not None:
+                elapsed = stamp - self.last_stamp
+                if elapsed <= 0.0 and self.last_cmd is not None:  # a repeated stamp: the same reference again
+                    self.publish(msg.header.stamp, self.last_cmd)
+                    return
+                # setpoints the graph skipped still count: the virtual model runs on the setpoints' clock
+                periods = max(1, min(100, round(elapsed / self.config.control_period)))
+            self.last_stamp = stamp
+            self.last_cmd = controller.step(msg.trajectory_time, periods)
+            self.publish(msg.header.stamp, self.last_cmd)
             if controller.output_limited:
                 self._report(f"limited:{msg.plan_id}", f"plan {msg.plan_id}: camera output clamped to the rate "
                              f"limit (a jump of the references at t = {msg.trajectory_time:.2f} s)")
