@@ -3,3 +3,4 @@ mission_executor:
     use_sim_time: true
     approach_speed: 1.0        # m/s, rest-to-rest leg to waypoint 0 and braking
     rate: 100.0                # Hz of (sim) time
+    feedback_period: 0.1       # s of (sim) time between action feedbacks

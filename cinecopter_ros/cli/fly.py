@@ -115,6 +115,7 @@ def run(args) -> int:
         code = EXIT_MISSION
         outcome["message"] = "interrupted"
     finally:
+        outcome["node_cpu_s"] = {spec.name: _cpu_seconds(node_pid(run_dir, spec)) for spec, _ in nodes}
         for spec, _ in reversed(nodes):  # the recorder last: it finalizes the bag when it stops
             stop_node(run_dir, spec, timeout=15.0)
     outcome["wall_time_s"] = time.monotonic() - started_at
@@ -129,6 +130,17 @@ def run(args) -> int:
     else:
         _print_summary(outcome)
     return code
+
+
+def _cpu_seconds(pid: int | None) -> float | None:
+    """User + system CPU time of a process so far (what each node cost the flight)."""
+    if pid is None:
+        return None
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) -> int:

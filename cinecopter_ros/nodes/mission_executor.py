@@ -14,8 +14,7 @@ import numpy as np
 from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.task import Future
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -77,7 +76,9 @@ class MissionExecutorNode(Node):
         self.mission: MissionExecutor | None = None
         self.mission_plan_id = ""
         self.goal_handle = None
-        self.done: Future | None = None
+        self.done = threading.Event()
+        self.feedback_every = max(1, int(round(float(self.declare_parameter("feedback_period", 0.1).value) / period)))
+        self.ticks = 0
         self.hold: FlatReference | None = None
 
         latched = MutuallyExclusiveCallbackGroup()
@@ -90,7 +91,7 @@ class MissionExecutorNode(Node):
         self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
         self.action = ActionServer(self, ExecuteMission, "/mission/execute", execute_callback=self.execute,
                                    goal_callback=self.on_goal, cancel_callback=self.on_cancel,
-                                   callback_group=MutuallyExclusiveCallbackGroup())
+                                   callback_group=ReentrantCallbackGroup())
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def on_trajectory(self, msg: TrajectoryMsg) -> None:
@@ -145,9 +146,9 @@ class MissionExecutorNode(Node):
                 self.mission.cancel(self.now())
         return CancelResponse.ACCEPT
 
-    async def execute(self, goal_handle):
-        # A coroutine: while it awaits the end of the flight, the action server's group stays free for cancel
-        # requests (the action server is not safe in a reentrant group of a multi-threaded executor).
+    def execute(self, goal_handle):
+        # Blocks one executor thread for the flight; the action server is reentrant, so cancel requests and the
+        # 100 Hz stream (its own group) go on meanwhile.
         result = ExecuteMission.Result()
         with self.lock:
             plan_id, reason = self._resolve(goal_handle.request.plan_id)
@@ -168,9 +169,10 @@ class MissionExecutorNode(Node):
             mission = MissionExecutor(traj, limits, approach_speed=self.approach_speed)
             mission.start(self.now(), self.drone_position, self.drone_heading)
             self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
-            self.done = done = Future()
+            self.done.clear()
         self.get_logger().info(f"mission {plan_id}: {mission.phase}, {traj.duration:.1f} s of trajectory")
-        await done
+        while not self.done.wait(0.2) and self.context.ok():
+            pass
         with self.lock:
             cancelled = mission.cancelled
             self.mission, self.goal_handle = None, None
@@ -185,7 +187,8 @@ class MissionExecutorNode(Node):
 
     # -- 100 Hz stream ------------------------------------------------------------------------------------------
     def tick(self) -> None:
-        now = self.now()
+        clock_now = self.get_clock().now()
+        now = clock_now.nanoseconds * 1e-9
         with self.lock:
             mission, goal_handle, plan_id = self.mission, self.goal_handle, self.mission_plan_id
             if mission is None:
@@ -195,17 +198,20 @@ class MissionExecutorNode(Node):
                 self.hold = ref
         if ref is None:
             return
-        stamp = self.get_clock().now().to_msg()
+        stamp = clock_now.to_msg()
         setpoint, flat = setpoint_messages(ref, stamp, plan_id)
         self.setpoint_pub.publish(setpoint)
         self.flat_pub.publish(flat)
+        self.ticks += 1
         if mission is not None and goal_handle is not None and goal_handle is not _RESERVED:
+            if mission.finished:
+                self.done.set()
+            if self.ticks % self.feedback_every and not mission.finished:
+                return
             feedback = ExecuteMission.Feedback(trajectory_time=float(ref.trajectory_time),
                                                progress=mission.progress(now),
                                                next_waypoint=mission.next_waypoint(ref.trajectory_time))
             goal_handle.publish_feedback(feedback)
-            if mission.finished and self.done is not None and not self.done.done():
-                self.done.set_result(True)
 
 
 def main(args=None) -> int:
