@@ -33,13 +33,17 @@ def PlannerOutcome(*args, **kwargs):  # noqa: N802 - stands for the dispatcher's
     return _backends().PlannerOutcome(*args, **kwargs)
 
 
-def window_of(prepared, a: int, b: int) -> Window:
-    """The window of sub-plan waypoints a..b of a PreparedPlan (ends stop, interior lock/sphere)."""
+def window_of(prepared, a: int, b: int, corridor_factors=None) -> Window:
+    """The window of sub-plan waypoints a..b of a PreparedPlan (ends stop, interior lock/sphere);
+    ``corridor_factors`` (per plan leg) shrink the gridded corridor radii (dense_safe)."""
     wps = prepared.waypoints[a:b + 1]
     legs = prepared.legs[a:b]
+    radii = np.array([l.corridor_radius for l in legs], dtype=float)
+    if corridor_factors is not None:
+        radii = radii * np.asarray(corridor_factors, dtype=float)[a:b]
     return Window(np.array([w.position for w in wps], dtype=float), tuple(w.type for w in wps),
                   np.array([w.radius if w.type == "sphere" else 0.0 for w in wps], dtype=float),
-                  np.array([l.corridor_radius for l in legs], dtype=float),
+                  radii,
                   np.array([l.speed for l in legs], dtype=float), tuple(range(a + 1, b + 1)))
 
 
@@ -91,7 +95,8 @@ def _solve_all(prepared, options: BilevelOptions, factors, previous=None, only=N
             hr = previous[k][2]
         else:  # dense_safe re-solves start from the previous optimum (the tightening is small)
             warm = previous[k][2].dt if previous is not None else None
-            hr = solve_receding(window_of(prepared, a, b), prepared.limits, options, factors, warm)
+            hr = solve_receding(window_of(prepared, a, b, factors.get("corridor")), prepared.limits, options,
+                                {k: v for k, v in factors.items() if k != "corridor"}, warm)
         for j, (c, d) in enumerate(zip(hr.coefficients, hr.dt)):
             q = np.arange(options.degree + 1)[:, None]
             pieces.append(PolynomialPiece(t, t + float(d), c.T / d ** q, a + 1 + j))
@@ -135,7 +140,7 @@ def plan_detailed(prepared, settings=None,
             return BilevelPlan(PlannerOutcome(None, f"infeasible: {reason}", time.perf_counter() - t_start,
                                               lower_bound_s=lb))
         N = len(prepared.legs)
-        kinds = ("speed", "acceleration", "jerk", "snap")
+        kinds = ("speed", "acceleration", "jerk", "snap", "corridor")
         factors = {k: np.ones(N) for k in kinds}
         pieces, results = _solve_all(prepared, opts, factors)
         iters = sum(hr.iterations for _, _, hr in results if hr is not None)

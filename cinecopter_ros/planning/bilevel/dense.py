@@ -64,7 +64,7 @@ def piece_supremum(piece, kind: str, drag=None, wind=None) -> tuple[float, float
 @dataclass
 class DenseReport:
     excess: dict  # kind -> relative excess over the bound between checkpoints (0 when the bound holds)
-    per_leg: dict  # kind -> {leg: sup / bound}
+    per_leg: dict  # kind -> {leg: sup / bound}; "corridor": {leg: largest lateral distance / corridor radius}
     where: dict
     verification: object  # the shared verifier's report
     corridor_margin: float  # worst corridor margin of the verifier (m, > 0 inside)
@@ -96,6 +96,19 @@ def dense_check(traj, prepared, continuity: int, drag, wind, bound_snap: bool = 
             if ratio - 1.0 > excess[kind]:
                 excess[kind] = ratio - 1.0
                 where[kind] = f"leg {piece.segment}, t={t:.3f}"
+    # Lateral excursion per leg on the verifier's kind of dense grid (the corridor radius is what dense_safe can
+    # tighten; the verifier's own corridor margin below also covers the longitudinal limits).
+    per_leg["corridor"] = {}
+    W = prepared.positions
+    for piece in traj.pieces:
+        leg = prepared.legs[piece.segment - 1]
+        if leg.hold > 0:
+            continue
+        w0, w1 = W[piece.segment - 1], W[piece.segment]
+        u = (w1 - w0) / np.linalg.norm(w1 - w0)
+        rel = piece.evaluate(np.linspace(piece.t0, piece.t1, samples), 0) - w0
+        lateral = np.linalg.norm(rel - np.outer(rel @ u, u), axis=1).max()
+        per_leg["corridor"][piece.segment] = lateral / leg.corridor_radius
     rep = verify_trajectory(traj, prepared, continuity_order=continuity, eps_corr=eps_corr,
                             samples_per_piece=samples, check_control_points=False)
     corridor = rep.margins.get("corridor/grid", np.inf)
