@@ -220,14 +220,16 @@ def main(argv=None):
             res, med, first = timed(prep, opt, args.repeat)
             if vname == "prism8":
                 results[name] = res
-            worst = res.verification.worst() if res.verification else ("-", float("nan"))
+            worst = res.verification.worst(inequalities_only=True) if res.verification else ("-", float("nan"))
+            jump = res.verification.max_error("continuity") if res.verification else float("nan")
             rows.append([name, vname, len(prep.legs), f"{med:.3f}", f"{first:.3f}", res.iterations,
                          f"{res.duration:.3f}", f"{res.duration / lb:.3f}" if lb > 0 else "-",
-                         f"{worst[0]}={worst[1]:.2g}", "yes" if res.verification and res.verification.passed else "NO",
+                         f"{worst[0]}={worst[1]:.2g}", f"{jump:.1e}",
+                         "yes" if res.verification and res.verification.passed else "NO",
                          "yes" if res.fallback else "no"])
     print("Plans:", ", ".join(f"{k} ({v})" for k, v in source.items()))
-    table(["plan", "options", "legs", "median s", "first s", "iter", "duration s", "T/LB", "worst margin",
-           "verified", "fallback"], rows)
+    table(["plan", "options", "legs", "median s", "first s", "iter", "duration s", "T/LB", "worst inequality margin",
+           "max C^3 jump", "verified", "fallback"], rows)
 
     # 100 m line: more control points.
     line = plans["line100"]

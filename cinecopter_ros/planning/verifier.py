@@ -20,6 +20,7 @@ import numpy as np
 from .trajectory import Trajectory
 
 DERIVATIVES = ((1, "speed"), (2, "acceleration"), (3, "jerk"), (4, "snap"))
+EQUALITIES = ("continuity", "waypoint_stop", "waypoint_lock", "hold")
 
 
 @dataclass
@@ -31,11 +32,18 @@ class VerificationReport:
     eq_tol: float = 1e-9
     problems: list = field(default_factory=list)
 
-    def worst(self) -> tuple[str, float]:
-        if not self.margins:
+    def worst(self, inequalities_only: bool = False) -> tuple[str, float]:
+        """(name, margin) of the tightest constraint; ``inequalities_only`` skips the equality checks, whose margin
+        is always about eq_tol, to show how close the trajectory rides its bounds."""
+        names = [n for n in self.margins if not (inequalities_only and n in EQUALITIES)]
+        if not names:
             return ("none", float("inf"))
-        name = min(self.margins, key=lambda n: self.margins[n])
+        name = min(names, key=lambda n: self.margins[n])
         return name, self.margins[name]
+
+    def max_error(self, name: str) -> float:
+        """Largest error of an equality check (continuity, waypoint_stop, waypoint_lock, hold)."""
+        return self.eq_tol - self.margins[name] if name in self.margins else 0.0
 
     def _update(self, name: str, margin: float, where: str):
         margin = float(margin)
