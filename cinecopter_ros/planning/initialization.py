@@ -18,7 +18,7 @@ from scipy.interpolate import BSpline
 
 from .bspline import derivative_control_points, integral_control_points, knots_from_steps
 from .corridor import corridor_inequalities, cube_in_sphere
-from .piecewise import PieceLayout, reconstruct, stop_gamma, unpack
+from .piecewise import PieceLayout, reconstruct, unpack
 
 # Relative headroom left below each derivative bound by the initial guesses, so that they are strictly inside the
 # NLP's own tightened bounds (min_time.NLPSettings.derivative_margin = 1e-6).
@@ -262,7 +262,3 @@ def smooth_nonuniform(layout: PieceLayout, waypoints, gamma1, speeds, corridor_r
         # may fail; the common uniform step (method 4) is feasible by construction.
         t = np.full(N * lay.n_steps, max(c, dtau_min))
     return fixed, [t[i * lay.n_steps:(i + 1) * lay.n_steps] for i in range(N)]
-
-
-def rest_gamma(w0, L: int) -> np.ndarray:
-    return stop_gamma(w0, L)
