@@ -47,6 +47,28 @@ def ground_angles(quaternions_xyzw: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0))
 
 
+def position_tracking_errors(setpoint_stamps_ns, setpoint_positions, odom_stamps_ns,
+                             odom_positions) -> tuple[np.ndarray, np.ndarray]:
+    """‖ζ − ζ_ref‖ for every odometry sample inside the setpoints' time span whose stamp equals a setpoint's.
+
+    Returns (stamps ns, errors m). Exact stamps: the simulator and the executor share the 10 ms lockstep grid, so an
+    interpolated reference would only blur what the controller was actually given.
+    """
+    sp_t = np.asarray(setpoint_stamps_ns, dtype=np.int64)
+    sp_p = np.asarray(setpoint_positions, dtype=float).reshape(-1, 3)
+    od_t = np.asarray(odom_stamps_ns, dtype=np.int64)
+    od_p = np.asarray(odom_positions, dtype=float).reshape(-1, 3)
+    if sp_t.size == 0 or od_t.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    order = np.argsort(sp_t, kind="stable")
+    sp_t, sp_p = sp_t[order], sp_p[order]
+    inside = (od_t >= sp_t[0]) & (od_t <= sp_t[-1])
+    od_t, od_p = od_t[inside], od_p[inside]
+    idx = np.clip(np.searchsorted(sp_t, od_t, side="right") - 1, 0, sp_t.size - 1)  # last setpoint of that stamp
+    same = sp_t[idx] == od_t
+    return od_t[same], np.linalg.norm(od_p[same] - sp_p[idx[same]], axis=1)
+
+
 def flight_summary(path: str | Path) -> dict:
     data = read_flight(path)
     sp, odom = data["setpoints"], data["odom"]
@@ -55,8 +77,9 @@ def flight_summary(path: str | Path) -> dict:
     stamps = sorted(sp)
     t0, t1 = stamps[0], stamps[-1]
     inside = odom[(odom[:, 0] >= t0) & (odom[:, 0] <= t1)]
-    matched = [(row, sp[int(row[0])]) for row in inside if int(row[0]) in sp]
-    errors = np.array([np.linalg.norm(row[1:4] - np.array(ref[:3])) for row, ref in matched])
+    _, errors = position_tracking_errors(stamps, [sp[s][:3] for s in stamps], odom[:, 0].astype(np.int64),
+                                         odom[:, 1:4])
+    matched = errors
     alpha = ground_angles(inside[:, 4:8]) if inside.size else np.zeros(1)
     tde = data["thrust_direction_error"]
     return {
