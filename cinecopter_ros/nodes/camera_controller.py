@@ -21,14 +21,12 @@ from scipy.spatial.transform import Rotation
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, FlightPlan, HeadingReference
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
-from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.profiles import find_config_file, load_profile
+from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
 
-#: The flight-plan server already validated the plan against its own geofence: accept it here whatever it is.
-_OPEN_FENCE = {"z_min": -1e9, "z_max": 1e9, "horizontal_radius": 1e12}
 
 
 def _wrap(a: float) -> float:
@@ -65,8 +63,7 @@ class CameraControllerNode(Node):
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def on_plan(self, msg: FlightPlan) -> None:
-        result = parse_and_validate(msg.plan_text, geofence=_OPEN_FENCE, max_waypoints=100000,
-                                    default_drone=msg.drone or self.default_drone or None)
+        result = plan_from_msg(msg, self.default_drone)
         if result.errors:
             self.get_logger().error(f"plan {msg.plan_id}: cannot re-read plan_text: {'; '.join(result.errors[:3])}")
             return

@@ -22,7 +22,10 @@ from cinecopter_msgs.action import ExecuteMission
 from cinecopter_msgs.msg import FlatSetpoint, FlightPlan, PlanningStatus
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.flightplan.prepared import Limits
-from cinecopter_ros.mission.executor import FlatReference, MissionExecutor
+from cinecopter_ros.camera.track import camera_references
+from cinecopter_ros.mission.executor import FlatReference, HeadingProfile, MissionExecutor
+from cinecopter_ros.profiles import load_profile
+from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
@@ -71,6 +74,7 @@ class MissionExecutorNode(Node):
         self.trajectories: dict[str, TrajectoryMsg] = {}
         self.status: dict[str, PlanningStatus] = {}
         self.active_plan_id = ""
+        self.plans: dict[str, FlightPlan] = {}
         self.drone_position: np.ndarray | None = None
         self.drone_heading = 0.0
         self.mission: MissionExecutor | None = None
@@ -105,6 +109,24 @@ class MissionExecutorNode(Node):
     def on_plan(self, msg: FlightPlan) -> None:
         with self.lock:
             self.active_plan_id = msg.plan_id
+            self.plans[msg.plan_id] = msg
+
+    def heading_profile(self, plan_id: str, traj) -> HeadingProfile:
+        """The plan's camera yaw reference before smoothing (thesis (5.1)-(5.10)) along the trajectory; the
+        velocity direction when the plan cannot be read."""
+        msg = self.plans.get(plan_id)
+        try:
+            if msg is None:
+                raise ValueError("plan not received on /flight_plan/active")
+            result = plan_from_msg(msg)
+            if result.errors:
+                raise ValueError("; ".join(result.errors[:3]))
+            track = camera_references(result.plan, traj, load_profile(result.drone), dt=0.01)
+            return HeadingProfile(traj, yaw=track.raw_yaw)
+        except Exception as exc:  # a heading problem must not stop the flight: fly along the velocity
+            self.get_logger().warning(f"plan {plan_id}: camera yaw reference unavailable ({exc}): heading follows "
+                                      f"the velocity")
+            return HeadingProfile(traj)
 
     def on_odom(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
@@ -166,7 +188,8 @@ class MissionExecutorNode(Node):
                 return result
             msg = self.trajectories[plan_id]
             limits = Limits(msg.max_acceleration or 1.0, msg.max_jerk or 0.3, msg.max_snap or 0.5)
-            mission = MissionExecutor(traj, limits, approach_speed=self.approach_speed)
+            mission = MissionExecutor(traj, limits, heading=self.heading_profile(plan_id, traj),
+                                      approach_speed=self.approach_speed)
             mission.start(self.now(), self.drone_position, self.drone_heading)
             self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
             self.done.clear()

@@ -86,3 +86,16 @@ def prepared_from_msg(msg: FlightPlan):
             for i, s in enumerate(msg.segments)]
     limits = Limits(float(msg.max_acceleration), float(msg.max_jerk), float(msg.max_snap))
     return PreparedPlan(waypoints, legs, limits, list(msg.warnings))
+
+
+#: The server already validated a latched plan against its own geofence and waypoint limit: a node that re-reads
+#: the plan's text must accept it whatever those were.
+_OPEN_FENCE = {"z_min": -1e9, "z_max": 1e9, "horizontal_radius": 1e12}
+
+
+def plan_from_msg(msg: FlightPlan, default_drone: str | None = None):
+    """The plan model of a latched FlightPlan, re-read from its ``plan_text`` (ValidationResult: plan, drone)."""
+    from cinecopter_ros.flightplan.api import parse_and_validate
+
+    return parse_and_validate(msg.plan_text, geofence=_OPEN_FENCE, max_waypoints=10**9,
+                              default_drone=msg.drone or default_drone or None)
