@@ -82,13 +82,20 @@ def run(args) -> int:
     if error:
         return fail(error, EXIT_INVALID)
     result = parse_and_validate(text, default_drone=args.drone)
+    if args.drone and not result.errors and result.plan.drone and result.plan.drone != args.drone:
+        # --drone flies the plan with another airframe: the plan is re-validated against that profile.
+        from cinecopter_ros.flightplan.api import save
+
+        print(f"warning: the plan names drone {result.plan.drone!r}; flying it with --drone {args.drone}",
+              file=sys.stderr)
+        result.plan.drone = args.drone
+        text = save(result.plan)
+        result = parse_and_validate(text)
     if result.errors:
         for line in result.errors:
             print(f"error: {line}", file=sys.stderr)
         return EXIT_INVALID
     drone = result.drone or args.drone or "bebop2"
-    if args.drone and result.plan.drone and result.plan.drone != args.drone:
-        return fail(f"the plan names drone {result.plan.drone!r}; --drone {args.drone} contradicts it", EXIT_USAGE)
     home = [float(v) for v in result.plan.waypoints[0].position]
     args.bag.parent.mkdir(parents=True, exist_ok=True)
     run_dir = (args.run_dir or args.bag.with_name(args.bag.stem + ".run")).resolve()
