@@ -1,0 +1,123 @@
+"""`cinecopter report`: plots and a one-page report of the committed example-1 bag with the numbers of summary.py,
+the planner's margins from the Trajectory message, measured margins, errors and what the log flagged."""
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from cinecopter_ros.cli.main import main
+from cinecopter_ros.mission.summary import flight_summary
+from cinecopter_ros.viz import metrics
+from cinecopter_ros.viz.flight_data import load_flight
+from cinecopter_ros.viz.report import PLOTS, _fmt, write_report
+
+ROOT = Path(__file__).resolve().parents[1]
+BAG = ROOT / "bags" / "example1.mcap"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    page = write_report(BAG, out)
+    return page, (out / "report.md").read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def trajectory_msg():
+    with open(BAG, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [m for _s, _c, _m, m in reader.iter_decoded_messages(topics=["/trajectory/active"])][-1]
+
+
+def _md_table_value(md: str, key: str) -> str:
+    m = re.search(r"^\| " + re.escape(key) + r" \| ([^|]+) \|", md, re.MULTILINE)
+    assert m, f"no row {key!r} in the report"
+    return m.group(1).strip()
+
+
+def test_plots_are_png_images_of_a_sensible_size(report):
+    page, _md, _html = report
+    for name in PLOTS:
+        data = (page.parent / name).read_bytes()
+        assert data[:8] == PNG, name
+        width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+        assert width >= 700 and height >= 250, (name, width, height)
+        assert len(data) > 15_000, name  # an empty axes PNG is about 10 kB
+
+
+def test_report_has_the_numbers_of_summary_py(report):
+    _page, md, _html = report
+    s = flight_summary(BAG)
+    for key, value in s.items():
+        assert _md_table_value(md, key) == _fmt(value, 6), key
+    assert s["matched_samples"] > 500 and s["max_position_error_m"] < 0.05
+    assert _md_table_value(md, "trajectory duration (s)") == _fmt(s["trajectory_duration_s"])
+
+
+def test_report_has_the_planner_margins_of_the_trajectory_message(report, trajectory_msg):
+    _page, md, _html = report
+    assert len(trajectory_msg.margin_names) >= 10
+    for name, value in zip(trajectory_msg.margin_names, trajectory_msg.margin_values):
+        assert _md_table_value(md, name) == _fmt(value), name
+
+
+def test_measured_margins_are_satisfied_and_agree_with_the_planner(report):
+    _page, md, _html = report
+    data = load_flight(BAG)
+    measured = metrics.measured_margins(data)
+    planner = metrics.planner_margins(data.trajectory)
+    for key in ("speed (reference)", "acceleration (reference)", "jerk (reference)", "snap (reference)",
+                "corridor (reference)", "corridor (flown)", "sphere w1 (flown)", "sphere w2 (flown)"):
+        assert measured[key] >= -1e-6, (key, measured[key])
+        assert _md_table_value(md, key) == _fmt(measured[key])
+    # the reference samples the planned trajectory: its acceleration margin is no smaller than the planner's grid's
+    assert measured["acceleration (reference)"] == pytest.approx(planner["acceleration/grid"], abs=0.02)
+    # the measured speed margin cannot beat the exact (control-point) bound of the B-spline by more than sampling
+    assert measured["speed (reference)"] >= planner["speed/control_points"] - 1e-6
+    assert "VIOLATED" not in md
+
+
+def test_errors_and_flags(report):
+    _page, md, _html = report
+    data = load_flight(BAG)
+    _t, tracking = metrics.tracking_errors(data)
+    row = next(line for line in md.splitlines() if line.startswith("| tracking"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2] == str(tracking.size) and cells[3] == _fmt(tracking.max())
+    _t, framing = metrics.framing_errors(data)
+    assert framing.size > 500 and np.degrees(framing).max() < 5.0  # the gimbal holds its reference closely
+    _t, poi = metrics.poi_framing_errors(data)
+    assert poi.size > 300  # legs 2 and 3 look at the subject
+    # the autopilot's hover failsafe while waiting for the first setpoint is flagged, and placed before the mission
+    assert "hover_failsafe:stale_setpoint" in md and "(before the mission)" in md
+    warnings = [e for e in data.log if e["level"] >= 30]
+    for e in warnings:
+        assert e["msg"].replace("|", "\\|") in md
+
+
+def test_html_is_one_self_contained_page(report):
+    page, _md, html = report
+    assert html.startswith("<!DOCTYPE html>")
+    images = re.findall(r'src="data:image/png;base64,([^"]+)"', html)
+    assert len(images) == len(PLOTS)
+    assert base64.b64decode(images[0]) == (page.parent / PLOTS[0]).read_bytes()
+    assert "max_position_error_m" in html and "acceleration/grid" in html
+
+
+def test_report_cli_default_dir_and_bad_bags(tmp_path, capsys):
+    bag = tmp_path / "f.mcap"
+    bag.write_bytes(BAG.read_bytes())
+    assert main(["report", str(bag)]) == 0
+    assert capsys.readouterr().out.strip() == str(tmp_path / "f.report" / "report.html")
+    assert (tmp_path / "f.report" / "report.md").exists()
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an mcap file at all" * 10)
+    assert main(["report", str(bad)]) == 1
+    assert "not an MCAP file" in capsys.readouterr().err
