@@ -23,7 +23,9 @@ def test_guard_extrapolates_then_hovers_ahead_of_a_moving_drone():
     np.testing.assert_allclose(out.setpoint.velocity, 0.0)
     # the hover point is latched, and a fresh setpoint ends the failsafe
     assert g.current(11.0, [2.0, 0, 2], [1, 0, 0]).setpoint.position[0] == pytest.approx(3.02)
-    assert g.submit(FlatSetpoint([2.5, 0, 2]), 11.0) == OK
+    # a setpoint far from the hover point is a jump even after the failsafe; one near it ends the failsafe
+    assert g.submit(FlatSetpoint([8.0, 0, 2]), 11.0) == HOLD_JUMP
+    assert g.submit(FlatSetpoint([2.9, 0, 2]), 11.0) == OK
     assert g.current(11.0, [2.5, 0, 2], [0, 0, 0]).status == OK
 
 

@@ -75,6 +75,7 @@ class SimulatorNode(Node):
         self.lockstep = Lockstep(window, max_wait, self.period)
         self.lock = threading.Lock()
         self.error = ""
+        self.last_rejection = ""  # the newest reference the autopilot refused (NaN, jump), for /diagnostics
         self.worst = {"position_error": 0.0, "thrust_direction_error": 0.0, "ground_angle": 0.0}
 
         group = ReentrantCallbackGroup()
@@ -96,6 +97,7 @@ class SimulatorNode(Node):
 
     # -- references (any thread) --------------------------------------------------------------------------------
     def _reject(self, topic: str, why: str) -> None:
+        self.last_rejection = f"{topic}: {why}"
         self.get_logger().warning(f"{topic}: ignored: {why}", throttle_duration_sec=2.0)
 
     def on_flat(self, msg: FlatSetpoint) -> None:
@@ -224,6 +226,7 @@ class SimulatorNode(Node):
                       "thrust_direction_error": f"{c.thrust_direction_error:.6f}",
                       "ground_angle": f"{c.ground_angle:.6f}", "saturated": str(bool(c.saturated)).lower()}
             values.update({f"max_{k}": f"{v:.6f}" for k, v in self.worst.items()})
+            values["last_rejected_reference"] = self.last_rejection
             status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = stamp

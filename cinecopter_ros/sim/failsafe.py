@@ -59,8 +59,15 @@ class SetpointGuard:
             self.rejected += 1
             self._pending_status = HOLD_NAN
             return HOLD_NAN
-        if self._good is not None and self._hover is None:
+        if self._hover is not None:
+            # Hovering after a failsafe: a stream may resume only from where the drone holds (a new mission starts
+            # with its approach leg there), never with a jump that the failsafe would otherwise let through.
+            pred = self._hover
+        elif self._good is not None:
             pred = self._good.extrapolated(max(0.0, stamp - self._good_time))
+        else:
+            pred = None
+        if pred is not None:
             if float(np.linalg.norm(setpoint.position - pred.position)) > self.max_jump:
                 self.rejected += 1
                 self._pending_status = HOLD_JUMP

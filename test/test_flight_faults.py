@@ -1,0 +1,168 @@
+"""Faults during a simulated flight, every node its own process over DDS on simulation time.
+
+- killing the planner mid-mission does not disturb the flight (the executor latched the trajectory);
+- killing the camera controller and the fusion: the autopilot turns to the heading of /mission/setpoint;
+- killing the executor: hover failsafe; the simulator keeps publishing the clock and the odometry;
+- a NaN or jumping reference: the autopilot holds the last safe setpoint and says so.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.action import ActionClient
+from rosgraph_msgs.msg import Clock
+
+from conftest import ROOT
+
+from cinecopter_msgs.action import ExecuteMission
+from cinecopter_msgs.msg import FlatSetpoint
+from cinecopter_msgs.srv import SubmitFlightPlan
+from cinecopter_ros.ros.qos import STREAM
+
+CONFIG = ROOT / "config"
+PLAN = (CONFIG / "plans" / "example1.yaml").read_text()
+
+
+def node(start_node, name: str, module: str, *extra: str):
+    return start_node(f"cinecopter_ros.nodes.{module}", "-r", f"__node:={name}",
+                      "--params-file", str(CONFIG / f"{name}.yaml"), *extra)
+
+
+def diagnostics(client, seconds: float = 1.0) -> list[dict]:
+    msgs = client.collect(DiagnosticArray, "/diagnostics", STREAM, until=lambda m: False, timeout=seconds)
+    out = []
+    for m in msgs:
+        for s in m.status:
+            d = {kv.key: kv.value for kv in s.values}
+            d["status"] = s.message
+            out.append(d)
+    return out
+
+
+class Mission:
+    """A goal sent from the test process, with its feedback."""
+
+    def __init__(self, client):
+        self.client = client
+        self.action = ActionClient(client.node, ExecuteMission, "/mission/execute")
+        assert self.action.wait_for_server(timeout_sec=30)
+        self.feedback: list = []
+        future = self.action.send_goal_async(ExecuteMission.Goal(plan_id=""),
+                                             feedback_callback=lambda m: self.feedback.append(m.feedback))
+        client.executor.spin_until_future_complete(future, timeout_sec=30)
+        self.handle = future.result()
+        assert self.handle.accepted
+        self.result_future = self.handle.get_result_async()
+
+    def spin_until_trajectory_time(self, t: float, timeout: float = 120.0) -> float:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not self.result_future.done():
+            self.client.executor.spin_once(timeout_sec=0.05)
+            if self.feedback and self.feedback[-1].trajectory_time >= t:
+                return self.feedback[-1].trajectory_time
+        return self.feedback[-1].trajectory_time if self.feedback else -1.0
+
+    def result(self, timeout: float = 180.0):
+        self.client.executor.spin_until_future_complete(self.result_future, timeout_sec=timeout)
+        return self.result_future.result() if self.result_future.done() else None
+
+
+@pytest.fixture
+def flight(start_node, tmp_path, ros_client):
+    procs = {
+        "simulator": node(start_node, "simulator", "simulator", "-p", "home:=[0.0,0.0,3.0]"),
+        "flight_plan_server": node(start_node, "flight_plan_server", "flight_plan_server",
+                                   "-p", f"store_dir:={tmp_path / 'plans'}"),
+        "trajectory_planner": node(start_node, "trajectory_planner", "trajectory_planner"),
+        "mission_executor": node(start_node, "mission_executor", "mission_executor"),
+        "camera_controller": node(start_node, "camera_controller", "camera_controller"),
+        "attitude_fusion": node(start_node, "attitude_fusion", "attitude_fusion_node"),
+    }
+    reply = ros_client.call(SubmitFlightPlan, "/flight_plan/submit", SubmitFlightPlan.Request(plan_text=PLAN, activate=True),
+                            timeout=60)
+    assert reply.accepted, reply.errors
+    # the executor must have latched the trajectory before a goal can fly it
+    from cinecopter_msgs.msg import PlanningStatus
+    from cinecopter_ros.ros.qos import LATCHED
+    ready = ros_client.collect(PlanningStatus, "/trajectory/status", LATCHED,
+                               until=lambda m: any(s.state == "ready" for s in m), timeout=90)
+    assert any(s.state == "ready" for s in ready), procs["trajectory_planner"].output()
+    time.sleep(1.0)
+    return procs
+
+
+def test_planner_and_camera_die_mid_mission_and_the_flight_goes_on(flight, ros_client):
+    mission = Mission(ros_client)
+    assert mission.spin_until_trajectory_time(3.0) >= 3.0
+    flight["trajectory_planner"].kill()
+    before = diagnostics(ros_client, 1.0)
+    assert before and before[-1]["heading_source"] == "camera", before[-1:]
+    assert mission.spin_until_trajectory_time(7.0) >= 7.0
+    flight["camera_controller"].kill()
+    flight["attitude_fusion"].kill()
+    mission.spin_until_trajectory_time(9.0)
+    after = diagnostics(ros_client, 2.0)
+    assert after and after[-1]["heading_source"] == "setpoint", after[-1:]
+    result = mission.result()
+    assert result is not None and result.result.success, result
+    worst = diagnostics(ros_client, 1.0)[-1]
+    assert float(worst["max_position_error"]) < 0.15 and float(worst["max_thrust_direction_error"]) < 0.25
+    assert flight["simulator"].alive() and flight["mission_executor"].alive()
+
+
+def test_executor_dies_mid_mission_hover_failsafe(flight, ros_client):
+    mission = Mission(ros_client)
+    assert mission.spin_until_trajectory_time(4.0) >= 4.0
+    flight["mission_executor"].kill()
+    # the simulator keeps the clock going (a dead publisher is dropped from the lockstep) and hovers
+    clocks = ros_client.collect(Clock, "/clock", STREAM, until=lambda m: len(m) > 300, timeout=30)
+    assert len(clocks) > 300
+    diag = diagnostics(ros_client, 2.0)
+    assert diag and diag[-1]["status"].startswith("hover_failsafe"), diag[-1:]
+    odom = ros_client.collect(Odometry, "/drone/odom", STREAM, until=lambda m: len(m) > 50, timeout=30)
+    v = np.array([[o.twist.twist.linear.x, o.twist.twist.linear.y, o.twist.twist.linear.z] for o in odom[-10:]])
+    assert np.linalg.norm(v, axis=1).max() < 0.05  # braked to a hover
+    assert flight["simulator"].alive()
+
+
+def test_nan_and_jumping_references_hold_the_last_safe_setpoint(start_node, ros_client):
+    """The test process streams hover setpoints in lockstep with /clock, then NaN ones, then a 27 m jump."""
+    home = [1.0, 2.0, 3.0]
+    node(start_node, "simulator", "simulator", "-p", "home:=[1.0,2.0,3.0]")
+    pub = ros_client.node.create_publisher(FlatSetpoint, "/mission/flat_setpoint", STREAM)
+    plan = {"position": home, "ticks": 0}
+
+    def on_clock(msg: Clock) -> None:
+        out = FlatSetpoint(plan_id="test")
+        out.header.stamp = msg.clock
+        out.position.x, out.position.y, out.position.z = plan["position"]
+        pub.publish(out)
+        plan["ticks"] += 1
+
+    ros_client.node.create_subscription(Clock, "/clock", on_clock, STREAM)
+    rejected: list[str] = []
+    ros_client.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: rejected.extend(kv.value for st in m.status for kv in st.values if kv.key == "last_rejected_reference"),
+        STREAM)
+    deadline = time.monotonic() + 30
+    while (plan["ticks"] < 50 or not rejected) and time.monotonic() < deadline:  # discovery, then good setpoints
+        ros_client.spin_for(0.1)
+    assert plan["ticks"] >= 50 and rejected == [""] * len(rejected), rejected
+    seen: dict[str, set] = {}
+    for phase, position in (("non_finite", [math.nan, 2.0, 3.0]), ("good", home), ("jump", [1.0, 2.0, 30.0])):
+        plan["position"] = position
+        start = len(rejected)
+        ros_client.spin_for(1.5)
+        seen[phase] = set(rejected[start:])
+    assert plan["ticks"] > 100
+    assert "/mission/flat_setpoint: holding_last_safe_setpoint:non_finite" in seen["non_finite"], seen
+    assert "/mission/flat_setpoint: holding_last_safe_setpoint:jump" in seen["jump"], seen
+    odom = ros_client.collect(Odometry, "/drone/odom", STREAM, until=lambda m: len(m) > 20, timeout=30)
+    p = odom[-1].pose.pose.position
+    assert np.linalg.norm([p.x - 1.0, p.y - 2.0, p.z - 3.0]) < 0.1  # neither NaN nor the jump was flown
