@@ -162,6 +162,11 @@ def plan_detailed(prepared, settings=None,
                         # rounding cannot leave the supremum a few ulps above the bound.
                         factors[kind][leg - 1] /= ratio * (1.0 + 1e-9)
                         changed.add(leg)
+            if not changed and dense.corridor_margin < -1e-9 and opts.checkpoints < 80:
+                # A corridor left between checkpoints along the axis (e.g. just after a lock waypoint): the
+                # thesis' remedy, a denser grid (2n − 1 keeps the old checkpoints), for every window.
+                opts = dataclasses.replace(opts, checkpoints=2 * opts.checkpoints - 1)
+                changed = {leg for leg in range(1, N + 1)}
             if not changed:
                 break
             only = {k for k, (a, b) in enumerate(prepared.subplans()) if any(a < leg <= b for leg in changed)}
@@ -183,8 +188,8 @@ def plan_detailed(prepared, settings=None,
                  f"corridor margin {dense.corridor_margin:.3g} m"]
         if opts.dense_safe:
             state = "passed" if dense.passed else "NOT passed"
-            parts.append(f"dense_safe {state} after {rounds} rounds, +{traj.duration - unsafe_duration:.3f} s "
-                         f"over {unsafe_duration:.3f} s")
+            parts.append(f"dense_safe {state} after {rounds} rounds ({opts.checkpoints} checkpoints per piece), "
+                         f"+{traj.duration - unsafe_duration:.3f} s over {unsafe_duration:.3f} s")
         notes = [n for _, _, hr in results if hr is not None for s in hr.steps for n in s.notes
                  if "fallback" in n or "limit" in n or "failed" in n]
         if notes:

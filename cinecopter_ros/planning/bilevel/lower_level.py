@@ -294,15 +294,17 @@ class LowerLevel:
         Ps, qs, Es, es = s * P, s * q, sp.diags(sigma) @ E, sigma * e
         notes, calls = [], 0
         if self.o.lower_solver != "osqp":
-            sol = self._active_set(Ps, qs, Es, es, self._active)
+            sol = self._active_set(Ps, qs, Es, es, self._active, rounds=10)
             if sol is not None:
                 return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
-        sol_osqp = self._osqp(Ps, qs, Es, es)
-        calls += 1
-        sol = self._active_set(Ps, qs, Es, es, sol_osqp)
-        if sol is None:
-            raise LowerLevelError("the active set found by OSQP could not be certified")
-        return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
+        # OSQP proposes the active set, coarse first, then at high accuracy if the first could not be certified.
+        for eps, iters in ((self.o.osqp_eps, 4000), (1e-8, 40000)):
+            active = self._osqp(Ps, qs, Es, es, eps, iters)
+            calls += 1
+            sol = self._active_set(Ps, qs, Es, es, active)
+            if sol is not None:
+                return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
+        raise LowerLevelError("the active set found by OSQP could not be certified (KKT conditions)")
 
     def _finish(self, sol, dt, P, q, u, s, sigma, calls, notes):
         x, lam, mu, active, lu = sol
@@ -310,14 +312,14 @@ class LowerLevel:
         cost = float(0.5 * x @ (P @ x) + q @ x + u)
         return LowerSolution(x, dt.copy(), lam, mu, active, cost, calls, notes, lu, (s, sigma))
 
-    def _osqp(self, Ps, qs, Es, es) -> np.ndarray:
+    def _osqp(self, Ps, qs, Es, es, eps: float, iters: int) -> np.ndarray:
         A = sp.vstack([Es, self.G]).tocsc()
         lo = np.concatenate([es, np.full(self.G.shape[0], -np.inf)])
         hi = np.concatenate([es, self.h])
         prob = osqp.OSQP()
         # Moderate accuracy is enough: OSQP only proposes the active set, which the KKT re-solve certifies.
-        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=self.o.osqp_eps,
-                   eps_rel=self.o.osqp_eps, max_iter=4000, polishing=True, adaptive_rho=True)
+        prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=eps, eps_rel=eps, max_iter=iters,
+                   polishing=True, adaptive_rho=True)
         res = prob.solve(raise_error=False)
         status = str(res.info.status).lower()
         if ("solved" not in status and "maximum iterations" not in status) or res.x is None or \
@@ -329,11 +331,12 @@ class LowerLevel:
         strong = y > 1e-4 * max(1e-12, np.abs(y).max(initial=0.0))
         return np.flatnonzero(strong & (slack < 1e-3 * scale))
 
-    def _active_set(self, Ps, qs, Es, es, active, rounds: int = 25):
-        """Solve the KKT system on ``active`` and refine it (add violated rows, drop negative multipliers) until
-        the KKT conditions hold; None if they do not within ``rounds``."""
+    def _active_set(self, Ps, qs, Es, es, active, rounds: int = 40):
+        """Solve the KKT system on ``active`` and refine it until the KKT conditions hold (primal active-set
+        steps: while rows outside the set are violated, add the most violated row of each checkpoint; once
+        primal feasible, drop the most negative multiplier of each checkpoint). None if that does not settle within ``rounds``."""
         active = np.unique(np.asarray(active, dtype=int))
-        tol_p = 1e-9 * (1.0 + np.abs(self.h))
+        tol_p = 1e-8 * (1.0 + np.abs(self.h))  # metres: far below the verifier's tolerance
         for _ in range(rounds):
             GA = self.G[active]
             # −δI on the active block keeps K invertible if two active rows are (nearly) dependent.
@@ -352,16 +355,25 @@ class LowerLevel:
             mu = z[self.nx + self.m_eq:]
             excess = self.G @ x - self.h if self.G.shape[0] else np.zeros(0)
             viol = excess > tol_p
+            viol[active] = False  # rows in the set hold as equalities (up to rounding)
             neg = mu < -1e-9 * max(1.0, np.abs(mu).max(initial=0.0))
             if not viol.any() and not neg.any():
                 return x, lam, mu, active, lu
-            # Add the most violated row of each checkpoint only: rows of one point are often parallel.
-            add = {}
-            for r in np.flatnonzero(viol):
-                key = self.ineq_kinds[r][:2] if self.ineq_kinds[r][0] == "sphere" else self.ineq_kinds[r]
-                if key not in add or excess[r] > excess[add[key]]:
-                    add[key] = r
-            active = np.unique(np.concatenate([active[~neg], np.array(list(add.values()), dtype=int)]))
+            if viol.any():
+                # Add the most violated row of each checkpoint only: rows of one point are often parallel.
+                add = {}
+                for r in np.flatnonzero(viol):
+                    key = self.ineq_kinds[r][:2] if self.ineq_kinds[r][0] == "sphere" else self.ineq_kinds[r]
+                    if key not in add or excess[r] > excess[add[key]]:
+                        add[key] = r
+                active = np.unique(np.concatenate([active, np.array(list(add.values()), dtype=int)]))
+            else:  # primal feasible: drop the negative multipliers, the most negative of each checkpoint
+                drop = {}
+                for r in np.flatnonzero(neg):
+                    key = self.ineq_kinds[active[r]]
+                    if key not in drop or mu[r] < mu[drop[key]]:
+                        drop[key] = r
+                active = np.delete(active, list(drop.values()))
         return None
 
     # ------------------------------------------------------------------ sensitivities
