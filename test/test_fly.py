@@ -1,0 +1,79 @@
+"""`cinecopter fly`: whole simulated flights recorded to MCAP, judged on their bags (thesis §1.2.3, issue numbers).
+
+Acceptance of a well-known quadrotor controller's integration test: max position error < 0.15 m, max
+thrust-direction error < 0.25 rad; ground angle < 30° throughout (Bebop 2, default style bounds, no wind). With the
+thesis' outdoor ANAFI conditions (mean wind 5.3 m/s, gusts to 9 m/s): tracking error < 0.4 m.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from conftest import ROOT, fresh_domain_id
+
+
+def fly(plan: str, bag, *args: str) -> tuple[int, dict, str]:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(ROOT / "config/plans" / plan),
+                             "--bag", str(bag), "--json", *args], cwd=ROOT, env=env, capture_output=True, text=True,
+                            timeout=600)
+    doc = json.loads(result.stdout) if result.stdout.strip() else {}
+    return result.returncode, doc, result.stderr
+
+
+@pytest.mark.parametrize("plan", ["example1.yaml", "benchmark2.yaml"])
+def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path, plan):
+    code, doc, err = fly(plan, tmp_path / "flight.mcap", "--drone", "bebop2")
+    assert code == 0, err
+    s = doc["summary"]
+    assert doc["success"] is True and doc["drone"] == "bebop2"
+    assert s["mission_sim_time_s"] >= s["trajectory_duration_s"] > 0
+    assert s["matched_samples"] > 100
+    assert s["max_position_error_m"] < 0.15
+    assert s["max_thrust_direction_error_rad"] < 0.25
+    assert s["max_ground_angle_deg"] < 30.0
+    # the bag holds the whole graph: the plan, its trajectory, references, state, camera
+    with open(tmp_path / "flight.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {c.topic for c in summary.channels.values()}
+    assert {"/flight_plan/active", "/trajectory/active", "/mission/flat_setpoint", "/drone/odom", "/camera/pose",
+            "/camera/reference", "/camera/heading_reference", "/clock", "/diagnostics"} <= topics
+    counts = summary.statistics.channel_message_counts
+    by_topic = {summary.channels[cid].topic: n for cid, n in counts.items()}
+    assert by_topic["/trajectory/active"] == 1 and by_topic["/mission/flat_setpoint"] > 100 * s["trajectory_duration_s"] * 0.5
+
+
+def test_anafi_in_the_thesis_outdoor_wind(tmp_path):
+    code, doc, err = fly("example1.yaml", tmp_path / "windy.mcap", "--drone", "anafi", "--wind", "5.3,0,0",
+                         "--gusts", "9", "--seed", "7")
+    assert code == 0, err
+    assert doc["drone"] == "anafi"
+    assert doc["summary"]["max_position_error_m"] < 0.4
+    # the wind really blew: the tracking error is not the calm-air one
+    assert doc["summary"]["max_position_error_m"] > 0.01
+
+
+def test_bag_decodes_with_an_independent_reader(tmp_path):
+    code, doc, err = fly("line100.yaml", tmp_path / "line.mcap", "--no-camera")
+    assert code == 0, err
+    with open(tmp_path / "line.mcap", "rb") as f:
+        decoded = sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert decoded > 1000
+    assert doc["summary"]["trajectory_duration_s"] == pytest.approx(104.8, abs=0.3)
+
+
+def test_invalid_plan_and_bad_arguments(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("format: cinecopter/flight-plan/v1\nname: bad\nwaypoints: []\n")
+    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(bad), "--bag",
+                             str(tmp_path / "x.mcap")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1 and "waypoints" in result.stderr
+    assert not (tmp_path / "x.mcap").exists()
+    code, _, err = fly("example1.yaml", tmp_path / "y.mcap", "--wind", "1,2")
+    assert code == 2 and "--wind" in err
