@@ -193,8 +193,10 @@ def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) ->
             return fail(outcome["message"], EXIT_INFEASIBLE)
         outcome["planning"] = {"message": s.message, "solve_time_s": s.solve_time}
         say(f"trajectory ready: {s.message.split(';')[0]}; flying")
+        flying_since = time.monotonic()
         try:
             ok, message, last = mission.start(node, plan_id, True, max(10.0, deadline - time.monotonic()))
+            outcome["mission_wall_s"] = time.monotonic() - flying_since
         except Unreachable as exc:
             outcome["message"] = str(exc)
             return fail(outcome["message"], EXIT_UNREACHABLE)
@@ -210,8 +212,9 @@ def _print_summary(outcome: dict) -> None:
     print(f"plan {outcome.get('plan_id', '?')} ({outcome['plan']}) on {outcome['drone']}, backend {outcome['backend']}: "
           f"{outcome.get('message', '')}")
     if s:
+        wall = outcome.get("mission_wall_s", outcome["wall_time_s"])
         print(f"  trajectory {s['trajectory_duration_s']:.2f} s, flown in {s['mission_sim_time_s']:.2f} s of simulation "
-              f"time ({outcome['wall_time_s']:.1f} s wall, {s['mission_sim_time_s'] / max(outcome['wall_time_s'], 1e-9):.1f}x)")
+              f"time ({wall:.1f} s wall: {s['mission_sim_time_s'] / max(wall, 1e-9):.1f}x real time)")
         print(f"  max position error {s['max_position_error_m']:.3f} m, max thrust-direction error "
               f"{s['max_thrust_direction_error_rad']:.3f} rad, max ground angle {s['max_ground_angle_deg']:.1f} deg")
     elif "summary_error" in outcome:
