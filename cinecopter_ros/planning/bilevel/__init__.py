@@ -7,11 +7,11 @@ horizon §3.7.3), ``dense`` (exact suprema between checkpoints), ``backend`` (``
 """
 from .options import BilevelOptions, ContouringWeights
 
-__all__ = ["BilevelOptions", "ContouringWeights", "plan", "plan_detailed"]
+__all__ = ["BilevelOptions", "ContouringWeights", "plan", "plan_detailed", "replan_from_state"]
 
 
 def __getattr__(name):  # lazy: backend imports planning.backends, which imports backend
-    if name in ("plan", "plan_detailed"):
+    if name in ("plan", "plan_detailed", "replan_from_state"):
         from . import backend
         return getattr(backend, name)
     raise AttributeError(name)

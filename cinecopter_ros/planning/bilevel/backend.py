@@ -162,7 +162,7 @@ def plan_detailed(prepared, settings=None,
                         # rounding cannot leave the supremum a few ulps above the bound.
                         factors[kind][leg - 1] /= ratio * (1.0 + 1e-9)
                         changed.add(leg)
-            if not changed and dense.corridor_margin < -1e-9 and opts.checkpoints < 80:
+            if dense.corridor_margin < -1e-9 and opts.checkpoints < 80:
                 # A corridor left between checkpoints along the axis (e.g. just after a lock waypoint): the
                 # thesis' remedy, a denser grid (2n − 1 keeps the old checkpoints), for every window.
                 opts = dataclasses.replace(opts, checkpoints=2 * opts.checkpoints - 1)

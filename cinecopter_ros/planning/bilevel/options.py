@@ -53,9 +53,10 @@ class BilevelOptions:
     checkpoints: int = 10  # n_grid = n_cstrt per piece, t_ij = t_{i-1} + j/(n-1) Δt_i (3.43)
     initialization: str = "constant_speed"  # Table 3.1: fewest iterations in the thesis
     arbitrary_duration: float = 5.0  # the constant of (3.53) (s); the thesis gives none
-    variant: str = "min_jerk"
+    variant: str = "min_jerk"  # or "contouring": lower level (3.39) (ν_i for the thesis' v_i), upper level (3.42)
     weights: ContouringWeights = field(default_factory=ContouringWeights)
-    contouring_speed_constraint: bool = True  # variant A: add (3.48) so the published speed limits hold
+    contouring_speed_constraint: bool = True  # variant A: add (3.48) so the published speed limits hold; False =
+    # the literal (3.44), whose trajectories may exceed ν_i (then the published speed_limits do not hold)
     box_reading: str = "inscribed"
     eps_corr: float = 0.0  # ε_corr of the longitudinal corridor constraints (m)
     eps_dt: float = 0.05  # ε of Δt ≥ ε (s); the thesis gives none

@@ -103,6 +103,11 @@ def solve_window(window: Window, limits, options: BilevelOptions, factors: dict 
     res = solve_durations(lower, cons, dt0, options.variant, eps, options.max_iterations,
                           options.timeout_s, options.tol_feasibility, options.tol_step)
     notes = [f"SQP {res.status} after {res.iterations} iterations"]
+    if res.solution is None:  # the lower level failed at the guess: the (longer, gentler) BOB guess instead
+        bob = np.maximum(bang_off_bang(lengths, window.speeds, limits.max_acceleration), eps)
+        res = solve_durations(lower, cons, bob, options.variant, eps, options.max_iterations, options.timeout_s,
+                              options.tol_feasibility, options.tol_step)
+        notes.append(f"restarted from the BOB guess (3.55): SQP {res.status} after {res.iterations} iterations")
     if res.feasible and res.solution is not None:
         dt, sol = res.dt, res.solution
         # Checked against the true bounds; a residual (not expected, given the margin) is removed by a common
