@@ -125,10 +125,14 @@ def test_drone_and_camera_poses_over_simulation_time(rrd, bag_messages):
     assert len(rrd["/world/camera"]["time"]) == len(bag_messages["/camera/pose"])
     zoom = [m.data for _, m in bag_messages["/camera/zoom"]]
     frustum = rrd["/world/camera/frustum"]
-    assert len(frustum["time"]) == len(zoom)
+    # one focal length per zoom sample, plus the first zoom at the first camera pose (the frustum exists from then)
+    assert len(frustum["time"]) == len(zoom) + 1
+    assert frustum["time"].min() == min(_stamp(m) for _, m in bag_messages["/camera/pose"])
     # the focal length follows the zoom (column-major 3x3: element 0 is fx)
+    from cinecopter_ros.viz.rerun_view import DISPLAY_HFOV_DEG, RESOLUTION
+    f0 = RESOLUTION[0] / 2 / np.tan(np.radians(DISPLAY_HFOV_DEG) / 2)
     fx = np.array([row[0][0] for row in frustum["Pinhole:image_from_camera"]])
-    np.testing.assert_allclose(fx / fx[0], np.array(zoom) / zoom[0], rtol=1e-5)
+    np.testing.assert_allclose(np.sort(fx / f0), np.sort(zoom + zoom[:1]), rtol=1e-5)
     assert max(zoom) > 1.4  # the vertigo leg zooms in
 
 

@@ -130,16 +130,17 @@ def _log_motion(rec, rr, data: FlightData, hfov_deg: float) -> None:
         rec.log("world/camera/frustum", rr.Pinhole.from_fields(
             resolution=[w, h], camera_xyz=rr.ViewCoordinates.FLU, image_plane_distance=FRUSTUM_DEPTH_M,
             color=(148, 103, 189)), static=True)
-        if not len(cz):
-            rec.send_columns("world/camera/frustum", indexes=_time(rr, cp.t[:1]),
-                             columns=rr.Pinhole.columns(image_from_camera=[[[f0, 0, 0], [0, f0, 0], [w / 2, h / 2, 1]]]))
-        if len(cz):
-            # zoom z narrows the field of view: focal length z·f0 (a digital crop)
-            k = np.zeros((len(cz), 3, 3))
-            k[:, 0, 0] = k[:, 1, 1] = np.clip(cz["zoom"], 1e-3, None) * f0
-            k[:, 0, 2], k[:, 1, 2], k[:, 2, 2] = w / 2, h / 2, 1.0
-            rec.send_columns("world/camera/frustum", indexes=_time(rr, cz.t),
-                             columns=rr.Pinhole.columns(image_from_camera=k.transpose(0, 2, 1)))
+        # zoom z narrows the field of view: focal length z·f0 (a digital crop). Logged at the zoom samples and at
+        # the first camera pose, so the frustum is defined whenever the camera is (the first zoom value until then).
+        t_zoom = np.concatenate([cp.t[:1], cz.t]) if len(cz) else cp.t[:1]
+        zoom = np.concatenate([cz["zoom"][:1] if len(cz) else [1.0], cz["zoom"]]) if len(cz) else np.ones(1)
+        order = np.argsort(t_zoom, kind="stable")
+        t_zoom, zoom = t_zoom[order], zoom[order]
+        k = np.zeros((len(zoom), 3, 3))
+        k[:, 0, 0] = k[:, 1, 1] = np.clip(zoom, 1e-3, None) * f0
+        k[:, 0, 2], k[:, 1, 2], k[:, 2, 2] = w / 2, h / 2, 1.0
+        rec.send_columns("world/camera/frustum", indexes=_time(rr, t_zoom),
+                         columns=rr.Pinhole.columns(image_from_camera=k.transpose(0, 2, 1)))
 
 
 def _log_series(rec, rr, data: FlightData) -> None:
