@@ -19,7 +19,8 @@ from cinecopter_ros.cli.graph import NodeSpec, node_pid, start_node, stop_node
 from cinecopter_ros.cli.rosclient import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
                                           EXIT_USAGE, fail)
 
-CAMERA_NODES = ("camera_controller", "attitude_fusion")
+#: Without these the flight cannot go on (or its record is lost); the others may die mid-flight, the autopilot copes.
+CRITICAL_NODES = ("simulator", "mission_executor", "recorder")
 
 
 def add_parser(sub) -> None:
@@ -161,8 +162,9 @@ def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) ->
 
     deadline = time.monotonic() + timeout
 
-    def dead() -> list[str]:
-        return [spec.name for spec, _ in nodes if node_pid(run_dir, spec) is None]
+    def dead(critical_only: bool = False) -> list[str]:
+        return [spec.name for spec, _ in nodes if node_pid(run_dir, spec) is None
+                and (not critical_only or spec.name in CRITICAL_NODES)]
 
     with client_node("cinecopter_fly") as node:
         try:
@@ -195,7 +197,12 @@ def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) ->
         say(f"trajectory ready: {s.message.split(';')[0]}; flying")
         flying_since = time.monotonic()
         try:
-            ok, message, last = mission.start(node, plan_id, True, max(10.0, deadline - time.monotonic()))
+            ok, message, last = mission.start(
+                node, plan_id, True, 30.0, result_timeout=max(10.0, deadline - time.monotonic()),
+                check=lambda: (f"nodes died mid-flight: {', '.join(dead(True))} (see their logs in {run_dir})"
+                               if dead(True) else None))
+            if dead():
+                outcome["nodes_died"] = dead()
             outcome["mission_wall_s"] = time.monotonic() - flying_since
         except Unreachable as exc:
             outcome["message"] = str(exc)

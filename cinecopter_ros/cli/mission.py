@@ -26,8 +26,12 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def start(node, plan_id: str, wait: bool, timeout: float, on_feedback=None) -> tuple[bool, str, dict]:
-    """Send a goal; (accepted-and-succeeded, message, last feedback). Raises Unreachable."""
+def start(node, plan_id: str, wait: bool, timeout: float, on_feedback=None, result_timeout: float | None = None,
+          check=None) -> tuple[bool, str, dict]:
+    """Send a goal; (accepted-and-succeeded, message, last feedback). Raises Unreachable.
+
+    ``result_timeout``: wall seconds to wait for the result (None: as long as it takes); ``check``: called while
+    waiting, returns a reason to give up (e.g. a node of the graph died) or None."""
     from cinecopter_msgs.action import ExecuteMission
 
     client = ActionClient(node, ExecuteMission, ACTION)
@@ -51,8 +55,17 @@ def start(node, plan_id: str, wait: bool, timeout: float, on_feedback=None) -> t
     if not wait:
         return True, "mission started", last
     result_future = handle.get_result_async()
+    deadline = None if result_timeout is None else time.monotonic() + result_timeout
+    polls = 0
     while not result_future.done():
         rclpy.spin_once(node, timeout_sec=0.1)
+        polls += 1
+        reason = check() if check is not None and polls % 10 == 0 else None
+        if reason is None and deadline is not None and time.monotonic() > deadline:
+            reason = f"no result within {result_timeout:.0f} s"
+        if reason:
+            handle.cancel_goal_async()
+            return False, f"mission abandoned: {reason}", last
     res = result_future.result()
     ok = res.status == GoalStatus.STATUS_SUCCEEDED and res.result.success
     return ok, res.result.message, last
