@@ -95,8 +95,15 @@ def test_errors_and_flags(report):
     assert framing.size > 500 and np.degrees(framing).max() < 5.0  # the gimbal holds its reference closely
     _t, poi = metrics.poi_framing_errors(data)
     assert poi.size > 300  # legs 2 and 3 look at the subject
-    # the autopilot's hover failsafe while waiting for the first setpoint is flagged, and placed before the mission
-    assert "hover_failsafe:stale_setpoint" in md and "(before the mission)" in md
+    # every autopilot failsafe interval is flagged with where it lies; one that ends before the first reference
+    # (the hover while the plan is prepared) is "before the mission"
+    t0, _t1 = metrics.mission_window(data)
+    intervals = metrics.failsafe_intervals(data)
+    assert intervals, "the committed flight hovers on the stale-setpoint failsafe until its mission starts"
+    for iv in intervals:
+        assert f"{iv['message']} from {iv['start']:.2f} s to {iv['end']:.2f} s ({iv['when']})" in md
+        if iv["end"] < t0:
+            assert iv["when"] == "before the mission"
     warnings = [e for e in data.log if e["level"] >= 30]
     for e in warnings:
         assert e["msg"].replace("|", "\\|") in md
