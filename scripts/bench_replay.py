@@ -110,6 +110,7 @@ def main() -> int:
         node.destroy_node()
         rclpy.shutdown()
     player_log = Path(log.name).read_text(errors="replace")
+    load = os.getloadavg()  # the machine is shared: fidelity depends on how busy it was
 
     rows, all_sched, all_gap_src, all_gap_rcv = [], [], [], []
     merged = []
@@ -148,9 +149,11 @@ def main() -> int:
     lost = sum(r["bag"] - r["received"] for r in rows)
     print(f"messages: bag {sum(r['bag'] for r in rows)}, received {sum(r['received'] for r in rows)} (lost {lost}); "
           f"player exit {player.returncode}; {player_log.strip().splitlines()[-1] if player_log.strip() else ''}")
+    print(f"load average during the run (1/5/15 min): {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     if args.json:
         args.json.write_text(json.dumps({"bag": str(args.bag), "rate": args.rate, "topics": rows, "total": total,
-                                         "lost": lost, "player_exit": player.returncode}, indent=2))
+                                         "lost": lost, "player_exit": player.returncode,
+                                         "load_average": load}, indent=2))
     return 0 if player.returncode == 0 else 1
 
 
