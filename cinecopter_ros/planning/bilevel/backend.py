@@ -151,7 +151,7 @@ def plan_detailed(prepared, settings=None,
                                        opts.dense_samples)
         dense = check(traj)
         unsafe_duration = traj.duration
-        rounds = 0
+        rounds, safe_note = 0, ""
         while opts.dense_safe and not dense.passed and rounds < opts.dense_safe_rounds:
             rounds += 1
             changed = set()
@@ -170,7 +170,12 @@ def plan_detailed(prepared, settings=None,
             if not changed:
                 break
             only = {k for k, (a, b) in enumerate(prepared.subplans()) if any(a < leg <= b for leg in changed)}
-            pieces, results = _solve_all(prepared, opts, factors, results, only)
+            try:
+                pieces_new, results_new = _solve_all(prepared, opts, factors, results, only)
+            except InfeasibleWindow as exc:  # keep the last trajectory: dense_safe never makes things worse
+                safe_note = f"dense_safe stopped: {exc}"
+                break
+            pieces, results = pieces_new, results_new
             iters += sum(hr.iterations for k, (_, _, hr) in enumerate(results) if hr is not None and k in only)
             fallback = any(hr is not None and hr.fallback for _, _, hr in results)
             traj = _trajectory(prepared, pieces, fallback)
@@ -190,6 +195,8 @@ def plan_detailed(prepared, settings=None,
             state = "passed" if dense.passed else "NOT passed"
             parts.append(f"dense_safe {state} after {rounds} rounds ({opts.checkpoints} checkpoints per piece), "
                          f"+{traj.duration - unsafe_duration:.3f} s over {unsafe_duration:.3f} s")
+            if safe_note:
+                parts.append(safe_note)
         notes = [n for _, _, hr in results if hr is not None for s in hr.steps for n in s.notes
                  if "fallback" in n or "limit" in n or "failed" in n]
         if notes:
