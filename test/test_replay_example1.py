@@ -77,8 +77,6 @@ def test_every_message_decodes_with_rosbags_and_mcap_ros2(info):
 
 def test_replay_republishes_the_same_topics_counts_and_bytes(info, recorded, ros_client, start_node):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.serialization import deserialize_message
-    from rcl_interfaces.msg import Log
 
     topics = {t.name: t for t in info.topics if t.count}
     received: dict = {name: [] for name in topics}
@@ -87,25 +85,25 @@ def test_replay_republishes_the_same_topics_counts_and_bytes(info, recorded, ros
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         ros_client.node.create_subscription(message_class(t.type), name, received[name].append, qos, raw=True)
+    known = {name: set(recorded[name]) for name in topics}
 
     def replayed(name):
-        msgs = received[name]
-        if name == "/rosout":  # the player logs too; its own lines are not the bag's
-            msgs = [m for m in msgs if deserialize_message(m, Log).name != "bag_player"]
-        return msgs
+        # only the bag's messages: the player's own /rosout lines (and anything another graph that happens to
+        # share the domain publishes) are not part of the replay
+        return [bytes(m) for m in received[name] if bytes(m) in known[name]]
 
     player = start_node(PLAYER, "-p", f"bag:={BAG}", "-p", f"rate:={RATE}", "-p", "wait_for_subscribers:=15.0",
                         "-p", "topics:=[" + ",".join(f"'{n}'" for n in topics) + "]")
     deadline = time.monotonic() + 15.0 + info.duration_s / RATE + 25.0
     while time.monotonic() < deadline:
         ros_client.spin_for(0.2)
-        if all(len(replayed(n)) >= topics[n].count for n in topics) or not player.alive():
+        if not player.alive() or all(len(received[n]) >= topics[n].count and len(replayed(n)) >= topics[n].count
+                                     for n in topics):
             break
     ros_client.spin_for(0.5)
     assert player.proc.wait(30) == 0, player.output()[-3000:]
     counts = {n: len(replayed(n)) for n in topics}
     assert counts == {n: t.count for n, t in topics.items()}, player.output()[-2000:]
     for name in topics:
-        if name != "/rosout":
-            assert [bytes(m) for m in received[name]] == recorded[name], name
+        assert replayed(name) == recorded[name], name  # same bytes, same order
     assert "published %d messages" % sum(t.count for t in topics.values()) in player.output()
