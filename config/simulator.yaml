@@ -4,6 +4,7 @@ simulator:
     home: [0.0, 0.0, 2.0]      # ENU start, hovering (cinecopter fly sets waypoint 0 of its plan)
     home_yaw: 0.0              # rad, ENU
     real_time_factor: 0.0      # <= 0: as fast as the graph allows, in lockstep with the reference publishers
+    idle_real_time_factor: 1.0 # with real_time_factor <= 0 and no reference stream: pace at this factor (<= 0: unbounded)
     period: 0.01               # s of simulation time per step (references at 100 Hz)
     wind: [0.0, 0.0, 0.0]      # mean wind, m/s ENU
     gusts: 0.0                 # peak total wind speed of the seeded gust model (0: none)

@@ -362,7 +362,8 @@ def test_qos_yaml_is_rosbag2_v9_and_reads_v8_integers():
     # discovery carries no depth: transient-local topics replay with depth 1, others with 10 (interfaces.md)
     latched = qos.profile(history="unknown", depth=0, durability="transient_local")
     assert qos.offer_for_playback([latched])["depth"] == 1
-    assert qos.offer_for_playback([qos.profile(history="unknown", depth=0)])["depth"] == 10
+    # volatile: deep enough for the bursts of a bag (depth does not take part in matching)
+    assert qos.offer_for_playback([qos.profile(history="unknown", depth=0)])["depth"] == qos.PLAYBACK_VOLATILE_DEPTH
     assert qos.request_for_offers([latched, latched]) == ("reliable", "transient_local")
     assert qos.request_for_offers([latched, qos.profile(reliability="best_effort")]) == ("best_effort", "volatile")
 

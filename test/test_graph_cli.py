@@ -24,31 +24,32 @@ def test_graph_up_status_down_leaves_no_process(tmp_path, ros_domain):
     nodes = json.loads(up.stdout)["nodes"]
     assert nodes and all(info["alive"] for info in nodes.values()), nodes
     pids = {name: info["pid"] for name, info in nodes.items()}
+    try:
+        status = json.loads(cinecopter("graph", "status", "--json", env=env).stdout)["nodes"]
+        assert {name: info["pid"] for name, info in status.items() if info["alive"]} == pids
 
-    status = json.loads(cinecopter("graph", "status", "--json", env=env).stdout)["nodes"]
-    assert {name: info["pid"] for name, info in status.items() if info["alive"]} == pids
-
-    # The graph answers: the flight-plan server lists (no) plans, takes one, and latches it for any subscriber.
-    listed = cinecopter("plan", "list", "--json", env=env)
-    assert listed.returncode == 0, listed.stderr
-    assert json.loads(listed.stdout)["plan_ids"] == []
-    submitted = cinecopter("plan", "submit", str(ROOT / "config/plans/example1.yaml"), "--activate", env=env)
-    assert submitted.returncode == 0, submitted.stderr
-    plan_id = submitted.stdout.strip()
-    assert plan_id
-    got = cinecopter("plan", "get", plan_id, env=env)
-    assert got.returncode == 0 and got.stdout == (ROOT / "config/plans/example1.yaml").read_text()
-    assert cinecopter("plan", "get", "plan-9999", env=env).returncode == 1
-    topics = json.loads(cinecopter("topic", "list", "--json", env=env).stdout)
-    assert topics["/flight_plan/active"] == ["cinecopter_msgs/msg/FlightPlan"]
-    assert topics["/flight_plan/markers"] == ["visualization_msgs/msg/MarkerArray"]
-    echo = cinecopter("topic", "echo", "/flight_plan/active", "--count", "1", "--json", env=env)
-    assert echo.returncode == 0, echo.stderr
-    active = json.loads(echo.stdout.splitlines()[0])
-    assert active["plan_id"] == plan_id and len(active["waypoints"]) == 4
-    assert cinecopter("plan", "activate", "plan-9999", env=env).returncode == 1
-
-    down = cinecopter("graph", "down", "--json", env=env)
+        # The graph answers: the flight-plan server lists (no) plans, takes one, and latches it for any subscriber.
+        listed = cinecopter("plan", "list", "--json", env=env)
+        assert listed.returncode == 0, listed.stderr
+        assert json.loads(listed.stdout)["plan_ids"] == []
+        submitted = cinecopter("plan", "submit", str(ROOT / "config/plans/example1.yaml"), "--activate", env=env)
+        assert submitted.returncode == 0, submitted.stderr
+        plan_id = submitted.stdout.strip()
+        assert plan_id
+        got = cinecopter("plan", "get", plan_id, env=env)
+        assert got.returncode == 0 and got.stdout == (ROOT / "config/plans/example1.yaml").read_text()
+        assert cinecopter("plan", "get", "plan-9999", env=env).returncode == 1
+        topics = json.loads(cinecopter("topic", "list", "--json", env=env).stdout)
+        assert topics["/flight_plan/active"] == ["cinecopter_msgs/msg/FlightPlan"]
+        assert topics["/flight_plan/markers"] == ["visualization_msgs/msg/MarkerArray"]
+        assert topics["/clock"] == ["rosgraph_msgs/msg/Clock"] and "/drone/odom" in topics  # the simulator runs
+        echo = cinecopter("topic", "echo", "/flight_plan/active", "--count", "1", "--json", env=env)
+        assert echo.returncode == 0, echo.stderr
+        active = json.loads(echo.stdout.splitlines()[0])
+        assert active["plan_id"] == plan_id and len(active["waypoints"]) == 4
+        assert cinecopter("plan", "activate", "plan-9999", env=env).returncode == 1
+    finally:  # never leave a graph behind for the next test, even when an assertion failed
+        down = cinecopter("graph", "down", "--json", env=env)
     assert down.returncode == 0
     assert all(info["stopped"] for info in json.loads(down.stdout)["nodes"].values())
     gone = wait_until(lambda: not any(Path(f"/proc/{pid}").exists() for pid in pids.values()), timeout=15)

@@ -135,6 +135,10 @@ def request_for_offers(offers: list[dict]) -> tuple[str, str]:
     return ("reliable" if reliable else "best_effort"), ("transient_local" if latched else "volatile")
 
 
+#: History depth the player offers on volatile topics (see offer_for_playback).
+PLAYBACK_VOLATILE_DEPTH = 1000
+
+
 def offer_for_playback(offers: list[dict]) -> dict:
     """The profile a player offers for a topic recorded with these offers (rosbag2's rule).
 
@@ -152,6 +156,11 @@ def offer_for_playback(offers: list[dict]) -> dict:
             depth = first["depth"]
         else:
             depth = 1 if first["durability"] == "transient_local" else 10
+        if first["durability"] != "transient_local":
+            # A bag replays bursts (messages logged at one instant by a busy recorder): a reliable writer drops
+            # what its history cannot hold before the reader acknowledges it, so give it room. Depth does not take
+            # part in QoS matching, so readers of the original depth still match.
+            depth = max(depth, PLAYBACK_VOLATILE_DEPTH)
         out = dict(first)
         out.update(history="keep_last", depth=depth)
         for k in ("reliability", "durability"):

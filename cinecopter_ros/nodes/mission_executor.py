@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
 
 import numpy as np
 from geometry_msgs.msg import Transform, Twist
@@ -69,6 +70,7 @@ class MissionExecutorNode(Node):
     def __init__(self):
         super().__init__("mission_executor")
         self.approach_speed = float(self.declare_parameter("approach_speed", 1.0).value)
+        self.goal_wait = float(self.declare_parameter("goal_wait", 10.0).value)
         period = 1.0 / float(self.declare_parameter("rate", 100.0).value)
         self.lock = threading.Lock()
         self.trajectories: dict[str, TrajectoryMsg] = {}
@@ -172,8 +174,16 @@ class MissionExecutorNode(Node):
         # Blocks one executor thread for the flight; the action server is reentrant, so cancel requests and the
         # 100 Hz stream (its own group) go on meanwhile.
         result = ExecuteMission.Result()
+        # Discovery may still be delivering the latched trajectory or the first odometry (a graph just started):
+        # give them `goal_wait` seconds before calling the goal impossible.
+        deadline = time.monotonic() + self.goal_wait
+        while True:
+            with self.lock:
+                plan_id, reason = self._resolve(goal_handle.request.plan_id)
+            if not reason or time.monotonic() > deadline or not self.context.ok():
+                break
+            time.sleep(0.1)
         with self.lock:
-            plan_id, reason = self._resolve(goal_handle.request.plan_id)
             if reason:
                 self.goal_handle = None
                 goal_handle.abort()

@@ -56,6 +56,7 @@ class SimulatorNode(Node):
         super().__init__("simulator", parameter_overrides=[Parameter("use_sim_time", value=False)])
         self.period = float(self.declare_parameter("period", 0.01).value)
         self.rtf = float(self.declare_parameter("real_time_factor", 0.0).value)
+        self.idle_rtf = float(self.declare_parameter("idle_real_time_factor", 1.0).value)
         drone = str(self.declare_parameter("drone", "bebop2").value)
         home = [float(v) for v in self.declare_parameter("home", [0.0, 0.0, 2.0]).value]
         yaw = float(self.declare_parameter("home_yaw", 0.0).value)
@@ -151,15 +152,23 @@ class SimulatorNode(Node):
                 raise
 
     def _loop(self) -> None:
-        wall0, step = time.monotonic(), 0
+        wall0, sim0, step = time.monotonic(), self.sim.time, 0
         while self.running and self.context.ok():
             now = self.sim.time
             self.publish_outputs(now, step)
-            if self.rtf > 0:
-                delay = wall0 + (now + self.period) / self.rtf - time.monotonic()
+            idle = self.rtf <= 0 < self.idle_rtf and not self.lockstep.live(now)
+            if self.rtf > 0 or idle:
+                # Unbounded but nobody flying: no reason to burn both cores (and every node's /clock callback)
+                # on simulated hovering; pace at the idle factor until a reference stream joins the lockstep.
+                rtf = self.rtf if self.rtf > 0 else self.idle_rtf
+                if idle != getattr(self, "_was_idle", None):
+                    wall0, sim0 = time.monotonic(), now
+                    self._was_idle = idle
+                delay = wall0 + (now + self.period - sim0) / rtf - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
             else:
+                self._was_idle = False
                 for topic in self.lockstep.wait(now):
                     self.get_logger().warning(f"{topic}: no message for t = {now:.2f} s within "
                                               f"{self.lockstep.max_wait:.1f} s of wall time: no longer waited for")

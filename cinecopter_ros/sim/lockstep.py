@@ -30,6 +30,12 @@ class Lockstep:
         return [topic for topic, stamp in self.last_stamp.items()
                 if topic not in self.dropped and now - self.window <= stamp < now - self.period - 1e-9]
 
+    def live(self, now: float) -> list[str]:
+        """Topics that published during the last ``window`` of simulation time and were not dropped."""
+        with self.cond:
+            return [topic for topic, stamp in self.last_stamp.items()
+                    if topic not in self.dropped and stamp >= now - self.window]
+
     def wait(self, now: float) -> list[str]:
         """Block until every live topic delivered for ``now``; return the topics dropped by this wait."""
         deadline = time.monotonic() + self.max_wait
