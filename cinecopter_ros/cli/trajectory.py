@@ -55,7 +55,7 @@ def cmd_trajectory(args) -> int:
     for line in result.warnings:
         print(f"warning: {line}", file=sys.stderr)
     settings = PlannerSettings(horizon=args.horizon, control_points=args.control_points, timeout_s=args.timeout,
-                               wind=wind, dense_safe=args.dense_safe)
+                               wind=wind, dense_safe=args.dense_safe, drone=result.drone or "")
     try:
         outcome = plan_with(args.backend, result.prepared, settings)
     except ValueError as exc:  # an option the backend refuses (e.g. too few control points)

@@ -6,6 +6,7 @@ is planned next (only the newest one). A plan that cannot be solved yields the f
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import threading
 import time
@@ -82,7 +83,7 @@ class TrajectoryPlannerNode(Node):
         except ValueError as exc:
             self._status(plan.plan_id, PlanningStatus.STATE_FAILED, str(exc))
             return
-        outcome = plan_with(self.backend, prepared, self.settings)
+        outcome = plan_with(self.backend, prepared, dataclasses.replace(self.settings, drone=plan.drone))
         elapsed = time.monotonic() - started
         if outcome.trajectory is None:
             self._status(plan.plan_id, PlanningStatus.STATE_FAILED, outcome.message, elapsed)

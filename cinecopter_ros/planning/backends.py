@@ -21,6 +21,7 @@ class PlannerSettings:
     timeout_s: float = 10.0  # per solve
     wind: tuple = (0.0, 0.0, 0.0)  # expected mean wind, m/s ENU (bi-level drag model (3.50)-(3.52))
     dense_safe: bool = False  # bi-level: tighten gridded bounds until the dense check passes
+    drone: str = ""  # profile of the drone that flies the plan (bi-level drag model); "" = the default drone
 
 
 @dataclass

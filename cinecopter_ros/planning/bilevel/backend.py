@@ -18,7 +18,7 @@ import numpy as np
 from cinecopter_ros.planning.trajectory import PolynomialPiece, Trajectory
 
 from .dense import DenseReport, dense_check
-from .options import BilevelOptions
+from .options import BilevelOptions, profile_drag
 from .solve import InfeasibleWindow, hover_check, solve_receding
 from .window import Window
 
@@ -114,6 +114,9 @@ def _trajectory(prepared, pieces, fallback: bool) -> Trajectory:
 
 def options_from_settings(settings, base: BilevelOptions | None = None) -> BilevelOptions:
     base = base or BilevelOptions()
+    drone = getattr(settings, "drone", "")
+    if drone and base.drag is None:  # the drag of the drone that will fly it (3.50), not the default's
+        base = dataclasses.replace(base, drag=profile_drag(drone))
     return dataclasses.replace(base, horizon=int(settings.horizon), timeout_s=float(settings.timeout_s),
                                wind=tuple(float(v) for v in settings.wind),
                                dense_safe=bool(settings.dense_safe) or base.dense_safe).validated()

@@ -16,16 +16,21 @@ DRAG_MODES = ("auto", "on", "off")
 
 
 def bebop2_drag() -> tuple[float, float, float]:
-    """Mass-normalised linear drag λ (s⁻¹, ENU axes) of (3.50) from the Bebop 2 physics file.
+    """Mass-normalised linear drag λ (s⁻¹, ENU axes) of (3.50) of the Bebop 2 (the default drone)."""
+    return profile_drag("bebop2")
 
-    ``config/drones/bebop2.physics.yaml`` gives body-axis coefficients c_u, c_v, c_w in N/(m/s) and the mass; with
+
+def profile_drag(drone: str) -> tuple[float, float, float]:
+    """Mass-normalised linear drag λ (s⁻¹, ENU axes) of (3.50) from a drone's physics file.
+
+    ``config/drones/<drone>.physics.yaml`` gives body-axis coefficients c_u, c_v, c_w in N/(m/s) and the mass; with
     c_u = c_v the body yaw does not matter and, near hover, body z is world z, so λ = (c_u, c_v, c_w) / m in ENU.
     The thesis gives no value (digest §10.3). Falls back to (0.2, 0.2, 0.3) if the profile cannot be read.
     """
     try:
         from cinecopter_ros.profiles import load_profile
 
-        phys = load_profile("bebop2").physical
+        phys = load_profile(drone).physical
         c = np.asarray(phys["drag"]["translational"], dtype=float)
         m = float(phys["mass"])
         if c.shape == (3,) and m > 0 and np.all(np.isfinite(c)):
