@@ -59,13 +59,20 @@ def test_anafi_in_the_thesis_outdoor_wind(tmp_path):
     assert doc["summary"]["max_position_error_m"] > 0.01
 
 
-def test_bag_decodes_with_an_independent_reader(tmp_path):
-    code, doc, err = fly("line100.yaml", tmp_path / "line.mcap", "--no-camera")
+def test_without_camera_nodes_the_setpoint_heading_is_flown_and_the_bag_decodes(tmp_path):
+    code, doc, err = fly("benchmark1.yaml", tmp_path / "b1.mcap", "--no-camera")
     assert code == 0, err
-    with open(tmp_path / "line.mcap", "rb") as f:
-        decoded = sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
-    assert decoded > 1000
-    assert doc["summary"]["trajectory_duration_s"] == pytest.approx(104.8, abs=0.3)
+    assert doc["summary"]["max_position_error_m"] < 0.15
+    with open(tmp_path / "b1.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        topics = [channel.topic for _, channel, _, _ in reader.iter_decoded_messages()]
+    assert len(topics) > 1000 and "/camera/heading_reference" not in topics
+    diag_sources = set()
+    with open(tmp_path / "b1.mcap", "rb") as f:
+        for _, _, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/diagnostics"]):
+            diag_sources |= {kv.value for s in msg.status for kv in s.values if kv.key == "heading_source"}
+    assert "setpoint" in diag_sources and "camera" not in diag_sources
 
 
 def test_invalid_plan_and_bad_arguments(tmp_path):

@@ -15,7 +15,10 @@ import numpy as np
 from geometry_msgs.msg import Transform, Twist
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock import ClockType
+from rclpy.task import Future
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -82,7 +85,7 @@ class MissionExecutorNode(Node):
         self.mission: MissionExecutor | None = None
         self.mission_plan_id = ""
         self.goal_handle = None
-        self.done = threading.Event()
+        self.done: Future | None = None
         self.feedback_every = max(1, int(round(float(self.declare_parameter("feedback_period", 0.1).value) / period)))
         self.ticks = 0
         self.hold: FlatReference | None = None
@@ -97,7 +100,7 @@ class MissionExecutorNode(Node):
         self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
         self.action = ActionServer(self, ExecuteMission, "/mission/execute", execute_callback=self.execute,
                                    goal_callback=self.on_goal, cancel_callback=self.on_cancel,
-                                   callback_group=ReentrantCallbackGroup())
+                                   callback_group=MutuallyExclusiveCallbackGroup())
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def on_trajectory(self, msg: TrajectoryMsg) -> None:
@@ -170,9 +173,23 @@ class MissionExecutorNode(Node):
                 self.mission.cancel(self.now())
         return CancelResponse.ACCEPT
 
-    def execute(self, goal_handle):
-        # Blocks one executor thread for the flight; the action server is reentrant, so cancel requests and the
-        # 100 Hz stream (its own group) go on meanwhile.
+    def _wall_sleep(self, seconds: float) -> Future:
+        """A future done after ``seconds`` of wall time (steady clock: sim time may be stalled)."""
+        future = Future()
+
+        def fire():
+            timer.cancel()
+            self.destroy_timer(timer)
+            if not future.done():
+                future.set_result(True)
+
+        timer = self.create_timer(seconds, fire, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+        return future
+
+    async def execute(self, goal_handle):
+        # A coroutine, so that waiting for the end of the flight holds no executor thread and the action server can
+        # stay in an exclusive group (in a reentrant one, a pending result request is handed out again and again
+        # while the goal runs, which piles up work in the multi-threaded executor).
         result = ExecuteMission.Result()
         # Discovery may still be delivering the latched trajectory or the first odometry (a graph just started):
         # give them `goal_wait` seconds before calling the goal impossible.
@@ -182,7 +199,7 @@ class MissionExecutorNode(Node):
                 plan_id, reason = self._resolve(goal_handle.request.plan_id)
             if not reason or time.monotonic() > deadline or not self.context.ok():
                 break
-            time.sleep(0.1)
+            await self._wall_sleep(0.1)
         with self.lock:
             if reason:
                 self.goal_handle = None
@@ -202,10 +219,9 @@ class MissionExecutorNode(Node):
                                       approach_speed=self.approach_speed)
             mission.start(self.now(), self.drone_position, self.drone_heading)
             self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
-            self.done.clear()
+            self.done = done = Future()
         self.get_logger().info(f"mission {plan_id}: {mission.phase}, {traj.duration:.1f} s of trajectory")
-        while not self.done.wait(0.2) and self.context.ok():
-            pass
+        await done
         with self.lock:
             cancelled = mission.cancelled
             self.mission, self.goal_handle = None, None
@@ -237,8 +253,8 @@ class MissionExecutorNode(Node):
         self.flat_pub.publish(flat)
         self.ticks += 1
         if mission is not None and goal_handle is not None and goal_handle is not _RESERVED:
-            if mission.finished:
-                self.done.set()
+            if mission.finished and self.done is not None and not self.done.done():
+                self.done.set_result(True)
             if self.ticks % self.feedback_every and not mission.finished:
                 return
             feedback = ExecuteMission.Feedback(trajectory_time=float(ref.trajectory_time),
@@ -248,7 +264,7 @@ class MissionExecutorNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(MissionExecutorNode, args, threads=4)
+    return run_node(MissionExecutorNode, args, threads=1)
 
 
 if __name__ == "__main__":

@@ -247,7 +247,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(SimulatorNode, args, threads=3)
+    return run_node(SimulatorNode, args)
 
 
 if __name__ == "__main__":

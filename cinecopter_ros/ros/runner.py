@@ -8,12 +8,16 @@ import traceback
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads: int = 2) -> int:
-    """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
+def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads: int = 1) -> int:
+    """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code.
+
+    ``threads`` > 1: a MultiThreadedExecutor; 1: a SingleThreadedExecutor, for nodes whose long waits are coroutines
+    (the multi-threaded executor hands a pending coroutine to its pool on every wake-up and keeps each hand-out in a
+    list it scans, which grows for as long as the coroutine waits)."""
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack: a hung node tells where
     rclpy.init(args=sys.argv if args is None else args)
     # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a shutdown that wakes
@@ -22,7 +26,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads
     code = 0
     try:
         node = factory()
-        executor = MultiThreadedExecutor(num_threads=threads)
+        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
