@@ -195,6 +195,12 @@ def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) ->
             return fail(outcome["message"], EXIT_INFEASIBLE)
         outcome["planning"] = {"message": s.message, "solve_time_s": s.solve_time}
         say(f"trajectory ready: {s.message.split(';')[0]}; flying")
+        # Fly only once the recorder listens to the mission's streams, so the bag holds the whole flight.
+        listening = time.monotonic() + 15.0
+        while time.monotonic() < listening and not all(
+                any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))
+                for t in ("/mission/flat_setpoint", "/drone/odom")):
+            rclpy.spin_once(node, timeout_sec=0.1)
         flying_since = time.monotonic()
         try:
             ok, message, last = mission.start(

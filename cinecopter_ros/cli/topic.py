@@ -23,12 +23,18 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _types(node, wait: float) -> dict[str, list[str]]:
-    deadline = time.monotonic() + wait
+def _types(node, wait: float, settle: float = 1.0) -> dict[str, list[str]]:
+    """Topics and types once discovery has settled (nothing new for ``settle`` s), at most ``wait`` s."""
+    start = time.monotonic()
     seen: dict[str, list[str]] = {}
-    while time.monotonic() < deadline:
+    changed = start
+    while time.monotonic() - start < wait:
         rclpy.spin_once(node, timeout_sec=0.1)
-        seen = dict(node.get_topic_names_and_types())
+        now = dict(node.get_topic_names_and_types())
+        if now != seen:
+            seen, changed = now, time.monotonic()
+        elif seen and time.monotonic() - changed > settle:
+            break
     return seen
 
 
@@ -38,7 +44,7 @@ def run(args) -> int:
         return 2
     with client_node() as node:
         if args.action == "list":
-            topics = _types(node, min(args.timeout, 2.0))
+            topics = _types(node, args.timeout)
             if args.json:
                 print(json.dumps({name: types for name, types in sorted(topics.items())}))
             else:
@@ -47,10 +53,12 @@ def run(args) -> int:
             return EXIT_OK
         deadline = time.monotonic() + args.timeout
         types: list[str] = []
-        while not types and time.monotonic() < deadline:
+        # A topic is known as soon as any endpoint is (a subscriber, say): wait for a publisher, whose QoS decides
+        # ours (a latched topic needs a transient-local subscription to receive what was published before).
+        while not (types and node.count_publishers(args.topic)) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
             types = dict(node.get_topic_names_and_types()).get(args.topic, [])
-        if not types:
+        if not types or not node.count_publishers(args.topic):
             return fail(f"topic {args.topic} has no publisher", EXIT_UNREACHABLE)
         msg_type = import_type(types[0])
         # Match latched publishers too: a transient-local request still receives volatile publishers' messages.

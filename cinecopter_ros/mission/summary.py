@@ -86,6 +86,7 @@ def flight_summary(path: str | Path) -> dict:
         "trajectory_duration_s": float(data["trajectory_duration"]),
         "mission_sim_time_s": (t1 - t0) * 1e-9,
         "setpoints": len(stamps),
+        "max_trajectory_time_s": float(max(v[3] for v in sp.values())),
         "matched_samples": len(matched),
         "max_position_error_m": float(errors.max()) if errors.size else float("nan"),
         "mean_position_error_m": float(errors.mean()) if errors.size else float("nan"),
