@@ -95,3 +95,26 @@ def test_plan_validate_exit_codes_and_json(tmp_path, content, code, needle):
 def test_plan_validate_missing_file_exits_1(tmp_path):
     result = cinecopter("plan", "validate", str(tmp_path / "nope.yaml"), env=dict(os.environ))
     assert result.returncode == 1 and "no such file" in result.stderr
+
+
+def test_mission_start_status_cancel_on_a_running_graph(tmp_path, ros_domain):
+    env = dict(os.environ, CINECOPTER_RUN_DIR=str(tmp_path / "run"))
+    assert cinecopter("graph", "up", env=env).returncode == 0
+    try:
+        assert cinecopter("plan", "submit", str(ROOT / "config/plans/line100.yaml"), "--activate",
+                          env=env).returncode == 0
+        started = cinecopter("mission", "start", "--json", env=env)
+        assert started.returncode == 0 and json.loads(started.stdout)["success"], started.stderr
+        flying = None
+        for _ in range(10):
+            status = json.loads(cinecopter("mission", "status", "--json", env=env).stdout)
+            if status["flying"]:
+                flying = status
+                break
+        assert flying and 0.0 <= flying["progress"] < 1.0 and flying["next_waypoint"] == 1
+        cancel = cinecopter("mission", "cancel", "--json", env=env)
+        assert cancel.returncode == 0 and json.loads(cancel.stdout)["cancelling"] == 1
+        log = tmp_path / "run" / "mission_executor.log"
+        assert wait_until(lambda: "cancelled: braked to hover" in log.read_text(), timeout=60), log.read_text()
+    finally:
+        cinecopter("graph", "down", env=env)

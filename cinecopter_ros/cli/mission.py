@@ -106,7 +106,13 @@ def run(args) -> int:
                                            lambda m: seen.update(trajectory_time=m.feedback.trajectory_time,
                                                                  progress=m.feedback.progress,
                                                                  next_waypoint=m.feedback.next_waypoint), 10)
-            deadline = time.monotonic() + min(args.timeout, 2.0)
+            # Find the executor's feedback publisher first (discovery), then listen a moment for a feedback.
+            found = time.monotonic() + args.timeout
+            while time.monotonic() < found and not node.count_publishers(ACTION + "/_action/feedback"):
+                rclpy.spin_once(node, timeout_sec=0.1)
+            if not node.count_publishers(ACTION + "/_action/feedback"):
+                return fail(f"action {ACTION} is not available (is the mission executor running?)", EXIT_UNREACHABLE)
+            deadline = time.monotonic() + 2.0
             while time.monotonic() < deadline and not seen:
                 rclpy.spin_once(node, timeout_sec=0.1)
             node.destroy_subscription(sub)
