@@ -39,7 +39,10 @@ def test_graph_up_status_down_leaves_no_process(tmp_path, ros_domain):
         got = cinecopter("plan", "get", plan_id, env=env)
         assert got.returncode == 0 and got.stdout == (ROOT / "config/plans/example1.yaml").read_text()
         assert cinecopter("plan", "get", "plan-9999", env=env).returncode == 1
-        topics = json.loads(cinecopter("topic", "list", "--json", env=env).stdout)
+        for _ in range(3):  # discovery of a whole graph can take a few announcement periods
+            topics = json.loads(cinecopter("topic", "list", "--json", env=env).stdout)
+            if "/flight_plan/active" in topics and "/drone/odom" in topics:
+                break
         assert topics["/flight_plan/active"] == ["cinecopter_msgs/msg/FlightPlan"]
         assert topics["/flight_plan/markers"] == ["visualization_msgs/msg/MarkerArray"]
         assert topics["/clock"] == ["rosgraph_msgs/msg/Clock"] and "/drone/odom" in topics  # the simulator runs

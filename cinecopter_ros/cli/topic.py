@@ -23,7 +23,7 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _types(node, wait: float, settle: float = 1.0) -> dict[str, list[str]]:
+def _types(node, wait: float, settle: float = 2.0) -> dict[str, list[str]]:
     """Topics and types once discovery has settled (nothing new for ``settle`` s), at most ``wait`` s."""
     start = time.monotonic()
     seen: dict[str, list[str]] = {}
