@@ -14,23 +14,21 @@ Exit codes: 0 ok, 1 invalid bag (or nothing playable), 2 bad parameters.
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
 
-import rclpy
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.player import PlaybackBag, PlayOptions, play
 from cinecopter_ros.bag.ros_qos import rclpy_from_profile
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
+from cinecopter_ros.ros.runner import signal_stopped_context
 
 NODE_NAME = "bag_player"
 CLOCK_TOPIC = "/clock"
@@ -109,12 +107,7 @@ class PlayerNode(Node):
 def run(params: dict | None = None, args: list[str] | None = None) -> int:
     """Play the bag once (or in a loop until SIGINT/SIGTERM); ``params`` override ROS parameters."""
     overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = rclpy.Context()
-    node = None
-    try:
-        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    with signal_stopped_context(args) as (context, stop, own):
         try:
             node = PlayerNode(overrides, context=context)
         except BagError as exc:
@@ -123,6 +116,7 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
         except ValueError as exc:
             print(f"bag play: {exc}", file=sys.stderr)
             return 2
+        own(node)
         log = node.get_logger()
         if node.wait_for_subscribers > 0 and not node.wait_for_matches(stop):
             log.warning("not every topic has a subscriber yet; playing anyway")
@@ -139,13 +133,6 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
         # let reliable writers deliver their last samples before the process goes away
         stop.wait(0.5)
         return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def main(argv: list[str] | None = None) -> None:

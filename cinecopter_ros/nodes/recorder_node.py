@@ -17,16 +17,13 @@ Exit codes: 0 ok, 1 write failure (disk full...), 2 bad parameters.
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
 
-import rclpy
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.recorder import Recorder, TopicSelector
@@ -34,6 +31,7 @@ from cinecopter_ros.bag.ros_qos import RECORDER_DEPTH, profile_from_rclpy, subsc
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.bag.writer import BagWriter
+from cinecopter_ros.ros.runner import signal_stopped_context
 
 NODE_NAME = "bag_recorder"
 
@@ -160,17 +158,13 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
     overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
     # Our handlers, from before the node exists until the file is closed: a signal at any point
     # ends the recording through finish(), never by the default action halfway through a write.
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = rclpy.Context()
-    node = None
-    try:
-        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    with signal_stopped_context(args) as (context, stop, own):
         try:
             node = RecorderNode(overrides, context=context, stop=stop)
         except (ValueError, BagError) as exc:
             print(f"bag record: {exc}", file=sys.stderr)
             return 1 if isinstance(exc, BagError) else 2
+        own(node)
         if node.params["executor"] == "events":
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor(context=context)
@@ -185,13 +179,6 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
             executor.remove_node(node)
             executor.shutdown()
         return node.finish()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def main(argv: list[str] | None = None) -> None:

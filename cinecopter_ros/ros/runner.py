@@ -1,15 +1,18 @@
 """Start a node as its own process: rclpy init, spin, clean shutdown on SIGINT and SIGTERM (graph down)."""
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import signal
 import sys
+import threading
 import traceback
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads: int = 1) -> int:
@@ -43,3 +46,27 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+@contextlib.contextmanager
+def signal_stopped_context(args: list[str] | None = None):
+    """An rclpy context whose SIGINT/SIGTERM only set an event, for nodes that must finish their own work (close a
+    bag, deliver the last samples) instead of being shut down under their feet.
+
+    Yields (context, stop event, own) where ``own(node)`` hands a node over to be destroyed on exit; the previous
+    signal handlers are restored and the context shut down whatever happens.
+    """
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    owned: list[Node] = []
+    try:
+        rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+        yield context, stop, owned.append
+    finally:
+        for node in owned:
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+        for s, h in previous.items():
+            signal.signal(s, h)
