@@ -185,10 +185,7 @@ def _assemble(prepared, options, solve_fn):
 
 
 def _trajectory(prepared, pieces, fallback: bool) -> Trajectory:
-    lim = prepared.limits
-    return Trajectory(pieces, backend="bspline", fallback=fallback, guarantee="exact",
-                      speed_limits=[0.0 if l.hold > 0 else float(l.speed) for l in prepared.legs],
-                      max_acceleration=lim.max_acceleration, max_jerk=lim.max_jerk, max_snap=lim.max_snap)
+    return Trajectory.for_plan(prepared, pieces, backend="bspline", guarantee="exact", fallback=fallback)
 
 
 def plan_bspline(prepared, options: BSplineOptions | None = None) -> PlanResult:

@@ -115,6 +115,14 @@ class Trajectory:
     max_jerk: float = 0.0
     max_snap: float = 0.0
 
+    @classmethod
+    def for_plan(cls, prepared, pieces: list, backend: str, guarantee: str, fallback: bool) -> "Trajectory":
+        """The trajectory of a PreparedPlan: its per-leg ν_i (0 on a hold leg) and style bounds travel with it."""
+        lim = prepared.limits
+        return cls(pieces, backend=backend, fallback=fallback, guarantee=guarantee,
+                   speed_limits=[0.0 if leg.hold > 0 else float(leg.speed) for leg in prepared.legs],
+                   max_acceleration=lim.max_acceleration, max_jerk=lim.max_jerk, max_snap=lim.max_snap)
+
     def __post_init__(self):
         if not self.pieces:
             raise ValueError("a trajectory needs at least one piece")

@@ -106,10 +106,7 @@ def _solve_all(prepared, options: BilevelOptions, factors, previous=None, only=N
 
 
 def _trajectory(prepared, pieces, fallback: bool) -> Trajectory:
-    lim = prepared.limits
-    return Trajectory(pieces, backend="bilevel", fallback=fallback, guarantee="checkpoints",
-                      speed_limits=[0.0 if l.hold > 0 else float(l.speed) for l in prepared.legs],
-                      max_acceleration=lim.max_acceleration, max_jerk=lim.max_jerk, max_snap=lim.max_snap)
+    return Trajectory.for_plan(prepared, pieces, backend="bilevel", guarantee="checkpoints", fallback=fallback)
 
 
 def options_from_settings(settings, base: BilevelOptions | None = None) -> BilevelOptions:
