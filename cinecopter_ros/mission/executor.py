@@ -98,7 +98,7 @@ class MissionExecutor:
         self.cancelled = True
 
     def _from(self, traj: Trajectory, t: float, heading: tuple[float, float], phase: str, ttime: float) -> FlatReference:
-        values = [traj.evaluate(t, q) for q in range(5)]
+        values = traj.derivatives(t, 5)
         return FlatReference(*values, heading=heading[0], heading_rate=heading[1], trajectory_time=ttime, phase=phase)
 
     def reference(self, now: float) -> FlatReference | None:

@@ -19,7 +19,9 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock as RclpyClock
 from rclpy.clock import ClockType
 from rclpy.task import Future
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from cinecopter_msgs.action import ExecuteMission
@@ -88,6 +90,7 @@ class MissionExecutorNode(Node):
         self.done: Future | None = None
         self.feedback_every = max(1, int(round(float(self.declare_parameter("feedback_period", 0.1).value) / period)))
         self.ticks = 0
+        self.closing = False
         self.hold: FlatReference | None = None
 
         latched = MutuallyExclusiveCallbackGroup()
@@ -97,10 +100,46 @@ class MissionExecutorNode(Node):
         self.create_subscription(Odometry, "/drone/odom", self.on_odom, STREAM, callback_group=latched)
         self.setpoint_pub = self.create_publisher(MultiDOFJointTrajectory, "/mission/setpoint", STREAM)
         self.flat_pub = self.create_publisher(FlatSetpoint, "/mission/flat_setpoint", STREAM)
-        self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
-        self.action = ActionServer(self, ExecuteMission, "/mission/execute", execute_callback=self.execute,
-                                   goal_callback=self.on_goal, cancel_callback=self.on_cancel,
-                                   callback_group=MutuallyExclusiveCallbackGroup())
+        self.period = period
+        self.next_tick = float("-inf")
+        if self.get_parameter("use_sim_time").value:
+            # One tick per /clock message of the period grid, with that message's time: in the simulator's lockstep
+            # every period gets its setpoint, whatever order the executor takes the clock and time-source events in.
+            self.create_subscription(Clock, "/clock", self.on_clock, STREAM, callback_group=latched)
+        else:
+            self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
+        # The action server lives in a second node with its own single-threaded executor thread: its execute is a
+        # coroutine that waits for the whole flight, and a pending coroutine costs the EventsExecutor (which serves
+        # the 100 Hz stream here) ~2 ms per event, the SingleThreadedExecutor only a list entry per wake-up.
+        self.action_node = Node("mission_executor_action", context=self.context, start_parameter_services=False)
+        self.action = ActionServer(self.action_node, ExecuteMission, "/mission/execute", execute_callback=self.execute,
+                                   goal_callback=self.on_goal, cancel_callback=self.on_cancel)
+        self.action_executor = SingleThreadedExecutor(context=self.context)
+        self.action_executor.add_node(self.action_node)
+        self.action_thread = threading.Thread(target=self._spin_action, name="action", daemon=True)
+        self.action_thread.start()
+
+    def _spin_action(self) -> None:
+        try:
+            while self.context.ok() and not self.closing:
+                self.action_executor.spin_once(timeout_sec=0.2)
+        except Exception:  # noqa: BLE001 - torn down under our feet at shutdown
+            if self.context.ok() and not self.closing:
+                raise
+
+    def close(self) -> None:
+        self.closing = True
+        self.action_thread.join(timeout=2.0)
+        self.action_executor.remove_node(self.action_node)
+        self.action_executor.shutdown()
+        self.action.destroy()
+        self.action_node.destroy_node()
+
+    def on_clock(self, msg: Clock) -> None:
+        now = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if now + 1e-9 >= self.next_tick or now < self.next_tick - 2 * self.period:  # due, or time jumped back
+            self.next_tick = now + self.period
+            self.tick(now, msg.clock)
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def on_trajectory(self, msg: TrajectoryMsg) -> None:
@@ -179,11 +218,11 @@ class MissionExecutorNode(Node):
 
         def fire():
             timer.cancel()
-            self.destroy_timer(timer)
+            self.action_node.destroy_timer(timer)
             if not future.done():
                 future.set_result(True)
 
-        timer = self.create_timer(seconds, fire, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+        timer = self.action_node.create_timer(seconds, fire, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         return future
 
     async def execute(self, goal_handle):
@@ -235,9 +274,10 @@ class MissionExecutorNode(Node):
         return result
 
     # -- 100 Hz stream ------------------------------------------------------------------------------------------
-    def tick(self) -> None:
-        clock_now = self.get_clock().now()
-        now = clock_now.nanoseconds * 1e-9
+    def tick(self, now: float | None = None, stamp=None) -> None:
+        if now is None:
+            clock_now = self.get_clock().now()
+            now, stamp = clock_now.nanoseconds * 1e-9, clock_now.to_msg()
         with self.lock:
             mission, goal_handle, plan_id = self.mission, self.goal_handle, self.mission_plan_id
             if mission is None:
@@ -247,7 +287,6 @@ class MissionExecutorNode(Node):
                 self.hold = ref
         if ref is None:
             return
-        stamp = clock_now.to_msg()
         setpoint, flat = setpoint_messages(ref, stamp, plan_id)
         self.setpoint_pub.publish(setpoint)
         self.flat_pub.publish(flat)
@@ -264,7 +303,7 @@ class MissionExecutorNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(MissionExecutorNode, args, threads=1)
+    return run_node(MissionExecutorNode, args)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from cinecopter_ros.bag.ros_qos import RECORDER_DEPTH, profile_from_rclpy, subsc
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.bag.writer import BagWriter
-from cinecopter_ros.ros.runner import signal_stopped_context
+from cinecopter_ros.ros.runner import make_executor, signal_stopped_context
 
 NODE_NAME = "bag_recorder"
 
@@ -165,12 +165,7 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
             print(f"bag record: {exc}", file=sys.stderr)
             return 1 if isinstance(exc, BagError) else 2
         own(node)
-        if node.params["executor"] == "events":
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor(context=context)
-        else:
-            from rclpy.executors import SingleThreadedExecutor
-            executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(node.params["executor"], context)
         executor.add_node(node)
         try:
             while not stop.is_set() and context.ok():

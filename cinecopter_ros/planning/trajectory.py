@@ -9,7 +9,50 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import BSpline
+from functools import lru_cache
+from math import factorial
+
+from scipy.interpolate import BSpline, PPoly
+
+
+def _derivative_weights(tau: float, degree: int, count: int) -> np.ndarray:
+    """W with ζ^(r)(t0 + τ) = W[r] @ A for a local power-basis polynomial Σ_q A[q] τ^q: W[r, q] = q!/(q−r)! τ^(q−r).
+
+    Hand-written because the 100 Hz setpoint needs every derivative order at one instant, and scipy evaluates one
+    order per call (five calls and five interval searches per setpoint).
+    """
+    F, E = _weight_tables(degree, count)
+    return F * tau ** E
+
+
+@lru_cache(maxsize=None)
+def _weight_tables(degree: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    F = np.zeros((count, degree + 1))
+    E = np.zeros((count, degree + 1))
+    for r in range(min(count, degree + 1)):
+        for q in range(r, degree + 1):
+            F[r, q], E[r, q] = factorial(q) // factorial(q - r), q - r
+    return F, E
+
+
+class _LocalPolynomials:
+    """A piece as power-basis polynomials per knot interval (scipy's PPoly.from_spline), for the scalar fast path."""
+
+    def __init__(self, spline: BSpline):
+        # one axis at a time: from_spline takes scalar coefficients only
+        axes = [PPoly.from_spline(BSpline(spline.t, spline.c[:, j], spline.k)) for j in range(spline.c.shape[1])]
+        self.breaks = axes[0].x
+        self.coefficients = np.stack([pp.c[::-1] for pp in axes], axis=-1)  # (k+1, intervals, 3), lowest power first
+        self.degree = spline.k
+
+    def derivatives(self, t: float, count: int) -> np.ndarray:
+        i = int(np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.breaks) - 2))
+        while i > 0 and self.breaks[i + 1] - self.breaks[i] <= 0:  # clamped ends repeat knots: empty intervals
+            i -= 1
+        while i < len(self.breaks) - 2 and self.breaks[i + 1] <= self.breaks[i]:
+            i += 1
+        A = self.coefficients[:, i, :]
+        return _derivative_weights(t - self.breaks[i], self.degree, count) @ A
 
 
 @dataclass
@@ -53,6 +96,12 @@ class BSplinePiece:
             return np.zeros(t.shape + (3,))
         return np.asarray(self._spl(order)(t))
 
+    def derivatives(self, t: float, count: int) -> np.ndarray:
+        """ζ^(r)(t) for r = 0..count−1 at one instant in [t0, t1]: (count, 3)."""
+        if getattr(self, "_local", None) is None:
+            self._local = _LocalPolynomials(self._spline)
+        return self._local.derivatives(min(max(float(t), self.t0), self.t1), count)
+
     def derivative_control_points(self, order: int) -> np.ndarray:
         """(n+1−order, 3) control points of the order-th derivative (scipy's, independent of our D matrices)."""
         if order == 0:
@@ -90,6 +139,10 @@ class PolynomialPiece:
             c = c[1:] * np.arange(1, c.shape[0])[:, None] if c.shape[0] > 1 else np.zeros((1, 3))
         powers = t[..., None] ** np.arange(c.shape[0])
         return powers @ c
+
+    def derivatives(self, t: float, count: int) -> np.ndarray:
+        tau = min(max(float(t), self.t0), self.t1) - self.t0
+        return _derivative_weights(tau, self.coefficients.shape[0] - 1, count) @ self.coefficients
 
     def derivative_control_points(self, order: int):
         return None  # no convex-hull representation: verified on the grid only
@@ -153,6 +206,15 @@ class Trajectory:
         if derivative_order > 0:  # at rest outside [0, T]
             out[(tt < self.pieces[0].t0) | (tt > self.pieces[-1].t1)] = 0.0
         return out[0] if scalar else out
+
+    def derivatives(self, t: float, count: int = 5) -> np.ndarray:
+        """ζ^(r)(t) for r = 0..count−1 at one instant (the setpoint stream): (count, 3); at rest outside [0, T]."""
+        t = float(t)
+        piece = self.pieces[int(self._piece_index(np.array([t]))[0])]
+        out = piece.derivatives(t, count)
+        if t < self.pieces[0].t0 or t > self.pieces[-1].t1:
+            out[1:] = 0.0
+        return out
 
     def segment_at(self, t):
         """1-based index of the leg flown at t (piece i on [t_{i−1}, t_i[, the last piece at t = T)."""

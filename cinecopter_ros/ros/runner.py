@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import faulthandler
 import signal
 import sys
@@ -10,28 +11,45 @@ import traceback
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads: int = 1) -> int:
-    """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code.
+def make_executor(kind: str | None = None, context=None):
+    """The executor every node spins: rclpy's EventsExecutor unless ``kind`` (or $CINECOPTER_EXECUTOR) says "single".
 
-    ``threads`` > 1: a MultiThreadedExecutor; 1: a SingleThreadedExecutor, for nodes whose long waits are coroutines
-    (the multi-threaded executor hands a pending coroutine to its pool on every wake-up and keeps each hand-out in a
-    list it scans, which grows for as long as the coroutine waits)."""
+    Why events: the SingleThreadedExecutor rebuilds its wait set in Python on every wake-up; measured here it costs
+    ~300 µs of CPU per received message against ~120 µs for the EventsExecutor (C++ event queue), and the lockstep
+    graph moves ~30 messages per 10 ms step. It supports what the nodes use: sim-time timers, services, actions and
+    coroutine tasks (checked by the graph tests). Never the MultiThreadedExecutor: it hands a waiting coroutine to its
+    pool on every wake-up and keeps each hand-out in a list it scans, which grows for as long as the coroutine waits.
+    """
+    kind = kind or os.environ.get("CINECOPTER_EXECUTOR", "events")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"executor must be 'events' or 'single', got {kind!r}")
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None, executor_kind: str | None = None) -> int:
+    """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack: a hung node tells where
     rclpy.init(args=sys.argv if args is None else args)
-    # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a shutdown that wakes
-    # the executor; a Python-level handler would only run once the executor's wait returns, i.e. never.
+    # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a context shutdown;
+    # a Python-level handler would only run once the executor's wait returns. The loop re-checks the context
+    # because an EventsExecutor's spin does not return on shutdown by itself.
     node = None
     code = 0
+    executor = None
     try:
         node = factory()
-        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
+        executor = make_executor(executor_kind)
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # a node that cannot start says why, and exits non-zero
@@ -43,6 +61,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, threads
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+            if executor is not None:
+                executor.remove_node(node)
+                executor.shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
     return code
