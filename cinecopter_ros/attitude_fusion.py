@@ -79,10 +79,9 @@ def fuse_attitude(thrust_direction, heading: float, method: str = PROJECTED_YAW)
 
 def fused_quaternion(thrust_direction, heading: float, method: str = PROJECTED_YAW) -> np.ndarray:
     """Same as :func:`fuse_attitude`, as a unit quaternion (x, y, z, w) (ROS order), w >= 0."""
-    from scipy.spatial.transform import Rotation
+    from cinecopter_ros.quaternion import xyzw_from_matrix
 
-    q = Rotation.from_matrix(fuse_attitude(thrust_direction, heading, method)).as_quat()
-    return q if q[3] >= 0 else -q
+    return xyzw_from_matrix(fuse_attitude(thrust_direction, heading, method))
 
 
 def zyx_angles(R) -> tuple[float, float, float]:

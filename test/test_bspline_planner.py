@@ -122,6 +122,24 @@ def test_segment_at_uses_half_open_pieces():
     np.testing.assert_array_equal(tr.segment_at(np.array([0.0, t1, tr.duration])), [1, 2, 3])
 
 
+def test_all_derivatives_at_one_instant_match_per_order_evaluation():
+    """The setpoint stream's fast path (Trajectory.derivatives) against scipy's evaluation, order by order, at
+    knots and connections too (snap jumps there: both must take the same side), before 0 and after T."""
+    from cinecopter_ros.planning.trajectory import PolynomialPiece, Trajectory
+
+    tr = plan_bspline(BENCH1).trajectory
+    knots = np.concatenate([p.knots for p in tr.pieces])
+    times = np.concatenate([np.linspace(-1.0, tr.duration + 1.0, 701), knots])
+    for t in times:
+        fast = tr.derivatives(t, 5)
+        slow = np.array([tr.evaluate(t, q) for q in range(5)])
+        assert np.abs(fast - slow).max() <= 1e-9 * (1.0 + np.abs(slow).max())
+    poly = Trajectory([PolynomialPiece(0.0, 2.0, np.array([[1, 2, 3], [0.5, 0, 0], [0, -1, 0], [0, 0, 0.25]]), 1)])
+    for t in (-0.5, 0.0, 0.7, 2.0, 3.0):
+        slow = np.array([poly.evaluate(t, q) for q in range(5)])
+        assert np.abs(poly.derivatives(t, 5) - slow).max() < 1e-12
+
+
 @pytest.mark.parametrize("horizon", [2, 3])
 def test_waypoint_horizon_is_verified_and_close_to_whole(horizon):
     W = [[0, 0, 5], [20, 0, 5], [40, 5, 6], [60, 0, 8], [80, 5, 8], [100, 0, 5]]

@@ -20,6 +20,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cinecopter_ros.attitude_fusion import FusionError, camera_relative_angles, fuse_attitude, normalize_method
+from cinecopter_ros.vec3 import cross3
+from cinecopter_ros.quaternion import xyzw_from_matrix
 
 G = 9.81
 E_Z = np.array([0.0, 0.0, 1.0])
@@ -62,7 +64,7 @@ def check_gimbal(R_drone, R_camera, limits: GimbalLimits) -> GimbalCheck:
         if off <= limits.cone_half_angle + 1e-12:
             return GimbalCheck(req, req, True, "")
         # pull the optical axis back onto the cone (the EIS crop saturates there), keep the roll about it
-        axis = np.cross([1.0, 0.0, 0.0], R_rel[:, 0])
+        axis = cross3((1.0, 0.0, 0.0), R_rel[:, 0])
         axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 1e-9 else np.array([0.0, 0.0, 1.0])
         R_sat = Rotation.from_rotvec(axis * (limits.cone_half_angle - off)).as_matrix() @ R_rel
         from cinecopter_ros.attitude_fusion import zyx_angles
@@ -137,6 +139,5 @@ class AttitudeFusion:
         if camera_orientation is None:
             c, s = math.cos(heading), math.sin(heading)
             camera_orientation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        q = Rotation.from_matrix(R).as_quat()
-        q = q if q[3] >= 0 else -q
+        q = xyzw_from_matrix(R)
         return FusionOutput(R, q, t, check_gimbal(R, camera_orientation, self.limits), held)

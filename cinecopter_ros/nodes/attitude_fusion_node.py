@@ -15,14 +15,15 @@ import threading
 
 from geometry_msgs.msg import QuaternionStamped
 from rclpy.node import Node
-from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
 from cinecopter_ros.camera.attitude_adapter import AttitudeFusion
 from cinecopter_ros.profiles import load_profile
+from cinecopter_ros.ros.cdr import subscribe_decoded, to_time_msg
 from cinecopter_ros.ros.qos import STREAM
 from cinecopter_ros.ros.runner import run_node
+from cinecopter_ros.quaternion import matrix_from_xyzw
 
 JOINTS = ["gimbal_yaw", "gimbal_pitch", "gimbal_roll"]
 
@@ -53,9 +54,9 @@ class AttitudeFusionNode(Node):
         self.last_warn = -math.inf
         self.att_pub = self.create_publisher(QuaternionStamped, "/attitude/reference", STREAM)
         self.gimbal_pub = self.create_publisher(JointState, "/gimbal/command", STREAM)
-        self.create_subscription(FlatSetpoint, "/mission/flat_setpoint", self.on_setpoint, STREAM)
-        self.create_subscription(HeadingReference, "/camera/heading_reference", self.on_heading, STREAM)
-        self.create_subscription(CameraReference, "/camera/reference", self.on_camera, STREAM)
+        subscribe_decoded(self, FlatSetpoint, "/mission/flat_setpoint", self.on_setpoint, STREAM)
+        subscribe_decoded(self, HeadingReference, "/camera/heading_reference", self.on_heading, STREAM)
+        subscribe_decoded(self, CameraReference, "/camera/reference", self.on_camera, STREAM)
         self.get_logger().info(f"attitude fusion: drone {drone}, method {self.fusion.method}, drag/mass "
                                f"{self.fusion.drag.tolist()}, gimbal {self.fusion.limits.kind}")
 
@@ -115,13 +116,14 @@ class AttitudeFusionNode(Node):
             q = camera_msg.orientation
             quat = [q.x, q.y, q.z, q.w]
             if all(map(math.isfinite, quat)) and sum(x * x for x in quat) > 1e-12:
-                R_cam = Rotation.from_quat(quat).as_matrix()
+                R_cam = matrix_from_xyzw(quat)
         out = self.fusion.update([a.x, a.y, a.z], [v.x, v.y, v.z], heading, R_cam)
+        stamp = to_time_msg(sp.header.stamp)
         att = QuaternionStamped()
-        att.header.stamp, att.header.frame_id = sp.header.stamp, "map"
+        att.header.stamp, att.header.frame_id = stamp, "map"
         att.quaternion.x, att.quaternion.y, att.quaternion.z, att.quaternion.w = map(float, out.quaternion)
         js = JointState(name=list(JOINTS), position=[float(x) for x in out.gimbal.angles])
-        js.header.stamp, js.header.frame_id = sp.header.stamp, "base_link"
+        js.header.stamp, js.header.frame_id = stamp, "base_link"
         self.att_pub.publish(att)
         self.gimbal_pub.publish(js)
         now = _sec(sp.header.stamp)

@@ -16,16 +16,17 @@ import threading
 import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from scipy.spatial.transform import Rotation
 
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, FlightPlan, HeadingReference
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
 from cinecopter_ros.profiles import find_config_file, load_profile
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
+from cinecopter_ros.ros.cdr import subscribe_decoded, to_time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
+from cinecopter_ros.quaternion import xyzw_from_matrix
 
 
 
@@ -54,8 +55,8 @@ class CameraControllerNode(Node):
         self.create_subscription(FlightPlan, "/flight_plan/active", self.on_plan, LATCHED, callback_group=latched)
         self.create_subscription(TrajectoryMsg, "/trajectory/active", self.on_trajectory, LATCHED,
                                  callback_group=latched)
-        self.create_subscription(FlatSetpoint, "/mission/flat_setpoint", self.on_setpoint, STREAM,
-                                 callback_group=latched)
+        subscribe_decoded(self, FlatSetpoint, "/mission/flat_setpoint", self.on_setpoint, STREAM,
+                          callback_group=latched)
         self.heading_pub = self.create_publisher(HeadingReference, "/camera/heading_reference", STREAM)
         self.camera_pub = self.create_publisher(CameraReference, "/camera/reference", STREAM)
         self.get_logger().info(f"camera controller: T_MPC {self.config.T_mpc} s, weights "
@@ -113,7 +114,9 @@ class CameraControllerNode(Node):
         self.get_logger().info(f"plan {plan_id}: camera references ready ({controller.duration:.1f} s)")
         return controller
 
-    def on_setpoint(self, msg: FlatSetpoint) -> None:
+    def on_setpoint(self, msg) -> None:
+        """A decoded FlatSetpoint (ros.cdr)."""
+        msg.header.stamp = to_time_msg(msg.header.stamp)  # published again as the references' stamp
         controller = self._controller_for(msg.plan_id) if msg.plan_id else None
         if controller is not None and math.isfinite(msg.trajectory_time):
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -147,7 +150,7 @@ class CameraControllerNode(Node):
         h.header.stamp, h.header.frame_id = stamp, "map"
         c = CameraReference(zoom=cmd.zoom, zoom_rate=cmd.zoom_rate)
         c.header.stamp, c.header.frame_id = stamp, "map"
-        q = Rotation.from_matrix(cmd.orientation).as_quat()
+        q = xyzw_from_matrix(cmd.orientation)
         c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w = map(float, q)
         c.angular_velocity.x, c.angular_velocity.y, c.angular_velocity.z = map(float, cmd.angular_velocity)
         self.camera_pub.publish(c)  # first: the fusion node fuses when the heading of this stamp arrives

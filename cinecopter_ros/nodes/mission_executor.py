@@ -111,7 +111,10 @@ class MissionExecutorNode(Node):
         # The action server lives in a second node with its own single-threaded executor thread: its execute is a
         # coroutine that waits for the whole flight, and a pending coroutine costs the EventsExecutor (which serves
         # the 100 Hz stream here) ~2 ms per event, the SingleThreadedExecutor only a list entry per wake-up.
-        self.action_node = Node("mission_executor_action", context=self.context, start_parameter_services=False)
+        # No global arguments: the graph's `use_sim_time:=true` would give it a /clock subscription at 100 Hz, and each
+        # wake-up also resumes the pending execute coroutine (rclpy re-runs unfinished tasks before it waits).
+        self.action_node = Node("mission_executor_action", context=self.context, start_parameter_services=False,
+                                use_global_arguments=False)
         self.action = ActionServer(self.action_node, ExecuteMission, "/mission/execute", execute_callback=self.execute,
                                    goal_callback=self.on_goal, cancel_callback=self.on_cancel)
         self.action_executor = SingleThreadedExecutor(context=self.context)

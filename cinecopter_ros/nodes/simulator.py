@@ -2,7 +2,9 @@
 
 It publishes /clock, /drone/odom, /gimbal/joint_states, /camera/pose, /camera/zoom and /diagnostics (autopilot
 status, tracking and thrust-direction errors, ground angle) every 10 ms of simulation time, and flies the references
-/mission/flat_setpoint (+ the heading of /mission/setpoint), /camera/heading_reference and /camera/reference.
+/mission/flat_setpoint, /camera/heading_reference and /camera/reference. The fallback heading, that of
+/mission/setpoint, is read from /mission/flat_setpoint, which carries the same instant with the same heading (one
+message per period fewer to take; the MultiDOFJointTrajectory is the dearest to convert).
 With real_time_factor <= 0 the clock runs as fast as the graph allows, in lockstep with the reference publishers.
 """
 from __future__ import annotations
@@ -22,10 +24,10 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
 from cinecopter_ros.profiles import load_profile
+from cinecopter_ros.ros.cdr import subscribe_decoded
 from cinecopter_ros.ros.qos import STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.sim.controller import FlatSetpoint as CoreSetpoint
@@ -34,7 +36,7 @@ from cinecopter_ros.sim.quadrotor import SimulationDiverged
 from cinecopter_ros.sim.simulator import Simulator
 from cinecopter_ros.sim.wind import WindModel
 
-REFERENCE_TOPICS = ("/mission/flat_setpoint", "/mission/setpoint", "/camera/heading_reference", "/camera/reference")
+REFERENCE_TOPICS = ("/mission/flat_setpoint", "/camera/heading_reference", "/camera/reference")
 
 
 def _seconds(stamp) -> float:
@@ -80,10 +82,10 @@ class SimulatorNode(Node):
         self.worst = {"position_error": 0.0, "thrust_direction_error": 0.0, "ground_angle": 0.0}
 
         group = ReentrantCallbackGroup()
-        self.create_subscription(FlatSetpoint, "/mission/flat_setpoint", self.on_flat, STREAM, callback_group=group)
-        self.create_subscription(MultiDOFJointTrajectory, "/mission/setpoint", self.on_setpoint, STREAM, callback_group=group)
-        self.create_subscription(HeadingReference, "/camera/heading_reference", self.on_heading, STREAM, callback_group=group)
-        self.create_subscription(CameraReference, "/camera/reference", self.on_camera, STREAM, callback_group=group)
+        subscribe_decoded(self, FlatSetpoint, "/mission/flat_setpoint", self.on_flat, STREAM, callback_group=group)
+        subscribe_decoded(self, HeadingReference, "/camera/heading_reference", self.on_heading, STREAM,
+                          callback_group=group)
+        subscribe_decoded(self, CameraReference, "/camera/reference", self.on_camera, STREAM, callback_group=group)
         self.clock_pub = self.create_publisher(Clock, "/clock", STREAM)
         self.odom_pub = self.create_publisher(Odometry, "/drone/odom", STREAM)
         self.joints_pub = self.create_publisher(JointState, "/gimbal/joint_states", STREAM)
@@ -104,24 +106,18 @@ class SimulatorNode(Node):
     def on_flat(self, msg: FlatSetpoint) -> None:
         stamp = _seconds(msg.header.stamp)
         sp = CoreSetpoint(_vec(msg.position), _vec(msg.velocity), _vec(msg.acceleration), _vec(msg.jerk), _vec(msg.snap))
+        heading_ok = math.isfinite(msg.heading) and math.isfinite(msg.heading_rate)
         with self.lock:
             status = self.sim.autopilot.submit_flat_setpoint(sp, stamp)
+            if heading_ok:
+                # wrapped as the quaternion of /mission/setpoint wraps it
+                heading = math.atan2(math.sin(msg.heading), math.cos(msg.heading))
+                self.sim.autopilot.submit_setpoint_heading(heading, msg.heading_rate, stamp)
         if status != "ok":
             self._reject("/mission/flat_setpoint", status)
+        elif not heading_ok:
+            self._reject("/mission/flat_setpoint", "heading is not finite")
         self.lockstep.delivered("/mission/flat_setpoint", stamp)
-
-    def on_setpoint(self, msg: MultiDOFJointTrajectory) -> None:
-        stamp = _seconds(msg.header.stamp)
-        if msg.points and msg.points[0].transforms:
-            q = msg.points[0].transforms[0].rotation
-            heading = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-            rate = msg.points[0].velocities[0].angular.z if msg.points[0].velocities else 0.0
-            if math.isfinite(heading) and math.isfinite(rate):
-                with self.lock:
-                    self.sim.autopilot.submit_setpoint_heading(heading, rate, stamp)
-            else:
-                self._reject("/mission/setpoint", "heading is not finite")
-        self.lockstep.delivered("/mission/setpoint", stamp)
 
     def on_heading(self, msg: HeadingReference) -> None:
         stamp = _seconds(msg.header.stamp)

@@ -20,6 +20,7 @@ import numpy as np
 from cinecopter_ros.attitude_fusion import PROJECTED_YAW, FusionError, fuse_attitude, normalize_method
 from cinecopter_ros.sim.params import G, QuadrotorParams
 from cinecopter_ros.sim.quadrotor import quat_to_matrix
+from cinecopter_ros.vec3 import all_finite, cross3
 
 E_Z = np.array([0.0, 0.0, 1.0])
 
@@ -50,7 +51,7 @@ class FlatSetpoint:
         return cls(np.asarray(position, dtype=float).copy())
 
     def is_finite(self) -> bool:
-        return all(np.all(np.isfinite(getattr(self, k))) for k in ("position", "velocity", "acceleration", "jerk", "snap"))
+        return all(all_finite(getattr(self, k)) for k in ("position", "velocity", "acceleration", "jerk", "snap"))
 
     def extrapolated(self, tau: float) -> "FlatSetpoint":
         """Taylor extrapolation by tau seconds with constant snap (used to ride out a bad/missing sample)."""
@@ -249,7 +250,7 @@ class FlightController:
         w = x[13:17]
         h_rot = self.h_rotor_axes @ w
         alpha = g.k_rate * (om_cmd - om) + Rt_Rd @ omd_ff
-        tau = self.J * alpha + np.cross(om, self.J * om + h_rot) + self.Cr * om
+        tau = self.J * alpha + cross3(om, self.J * om + h_rot) + self.Cr * om
         if self.tau_yaw_zero > 1e-6:
             if self._yaw_torque is None:
                 self._yaw_torque = tau[2]
@@ -279,7 +280,7 @@ class FlightController:
         dyaw = self.E_inv[:, 3] * tau[2]
         w2 = base + dyaw
         lo, hi = self.w2_min, self.w2_max
-        if np.all(w2 >= lo) and np.all(w2 <= hi):
+        if (w2 >= lo).all() and (w2 <= hi).all():
             return w2, False
         # largest s in [0, 1] with base + s * dyaw inside [lo, hi] wherever base itself is inside
         s = 1.0

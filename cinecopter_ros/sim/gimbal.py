@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from cinecopter_ros.attitude_fusion import zyx_angles
+from cinecopter_ros.vec3 import all_finite, cross3
 
 JOINT_NAMES = ("gimbal_yaw", "gimbal_pitch", "gimbal_roll")
 
@@ -48,7 +49,7 @@ def _axis_angle(axis, angle):
 
 def _check_rotation(R, name):
     R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)) or abs(np.linalg.det(R) - 1.0) > 1e-3:
+    if R.shape != (3, 3) or not all_finite(R) or abs(np.linalg.det(R) - 1.0) > 1e-3:
         raise ValueError(f"{name}: must be a finite 3x3 rotation matrix")
     return R
 
@@ -73,7 +74,7 @@ class ElectronicGimbal:
         ang = math.acos(max(-1.0, min(1.0, d[0])))
         self.saturated = ang > self.cone_half_angle
         if self.saturated:
-            axis = np.cross([1.0, 0.0, 0.0], d)
+            axis = cross3((1.0, 0.0, 0.0), d)
             if np.linalg.norm(axis) < 1e-9:  # looking straight back: any axis works
                 axis = np.array([0.0, 0.0, 1.0])
             R_rel = _axis_angle(axis, self.cone_half_angle - ang) @ R_rel

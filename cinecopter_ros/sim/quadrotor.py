@@ -25,6 +25,8 @@ import numpy as np
 
 from cinecopter_ros.sim.integrator import rk4_step, substeps_for
 from cinecopter_ros.sim.params import G, QuadrotorParams
+from cinecopter_ros.vec3 import all_finite, cross3
+from cinecopter_ros.quaternion import matrix_from_wxyz
 
 STATE_SIZE = 21
 I_POS, I_VEL, I_QUAT, I_RATE, I_W, I_WDOT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17), slice(17, 21)
@@ -36,12 +38,7 @@ class SimulationDiverged(RuntimeError):
 
 def quat_to_matrix(q) -> np.ndarray:
     """Rotation matrix (2.24) of a unit quaternion (w, x, y, z); maps body components to world components."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (w * y + x * z)],
-        [2 * (w * z + x * y), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (w * x + y * z), 1 - 2 * (x * x + y * y)],
-    ])
+    return matrix_from_wxyz(q[0], q[1], q[2], q[3])
 
 
 def matrix_to_quat(R) -> np.ndarray:
@@ -140,17 +137,13 @@ class Quadrotor:
     def saturate(self, omega_ref) -> np.ndarray:
         """ESC input saturation: references clipped to [omega_min, omega_max]; NaN is refused."""
         w = np.asarray(omega_ref, dtype=float)
-        if w.shape != (4,) or not np.all(np.isfinite(w)):
+        if w.shape != (4,) or not all_finite(w):
             raise ValueError(f"rotor command must be 4 finite rotor speeds (rad/s), got {omega_ref!r}")
         return np.clip(w, self.params.omega_min, self.params.omega_max)
 
     def derivative(self, x: np.ndarray, omega_ref: np.ndarray, wind: np.ndarray) -> np.ndarray:
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        R = np.array([
-            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qw * qy + qx * qz)],
-            [2 * (qw * qz + qx * qy), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
-            [2 * (qx * qz - qw * qy), 2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)],
-        ])
+        R = matrix_from_wxyz(qw, qx, qy, qz)
         v = x[3:6]
         om = x[10:13]
         w = x[13:17]
@@ -161,7 +154,7 @@ class Quadrotor:
         acc = self._g + (R @ force_b) / self._m
         h_rotor = self._Zg @ w  # sum J_p w_i z_Pi (rotor angular momentum, body)
         Jom = self._J * om
-        torque = self._T @ w2 - self._Zr @ wd - np.cross(om, Jom + h_rotor) - self._Cr * om
+        torque = self._T @ w2 - self._Zr @ wd - cross3(om, Jom + h_rotor) - self._Cr * om
         omd = torque * self._Jinv
         p_, q_, r_ = om
         qd = 0.5 * np.array([
@@ -180,7 +173,7 @@ class Quadrotor:
         """
         u = self.saturate(omega_ref)
         wv = np.asarray(wind, dtype=float)
-        if wv.shape != (3,) or not np.all(np.isfinite(wv)):
+        if wv.shape != (3,) or not all_finite(wv):
             raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind!r}")
         n = substeps_for(dt, self.min_rate_hz)
         h = dt / n
@@ -205,7 +198,7 @@ class Quadrotor:
 
     def check(self, x: np.ndarray) -> None:
         """Divergence detection on state magnitudes (clear error instead of silent NaN)."""
-        if not np.all(np.isfinite(x)):
+        if not all_finite(x):
             raise SimulationDiverged(f"simulation diverged: non-finite state {x.tolist()}")
         pn = float(np.sqrt(x[0:3] @ x[0:3]))
         vn = float(np.sqrt(x[3:6] @ x[3:6]))

@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from cinecopter_ros.attitude_fusion import zyx_angles
 from cinecopter_ros.sim.controller import ControlOutput, FlatSetpoint, FlightController
@@ -19,6 +18,8 @@ from cinecopter_ros.sim.gimbal import JOINT_NAMES, Zoom, make_gimbal, rot_z
 from cinecopter_ros.sim.params import QuadrotorParams
 from cinecopter_ros.sim.quadrotor import QuadState, Quadrotor, SimulationDiverged, hover_state_at
 from cinecopter_ros.sim.wind import WindModel
+from cinecopter_ros.vec3 import all_finite
+from cinecopter_ros.quaternion import matrix_from_xyzw, xyzw_from_matrix
 
 __all__ = ["Autopilot", "AutopilotOutput", "Simulator", "SimulationDiverged", "hover_state_at"]
 
@@ -99,10 +100,10 @@ class Simulator:
         """Camera orientation reference in the world: a 3x3 matrix or a quaternion (x, y, z, w); optional zoom."""
         o = np.asarray(orientation, dtype=float)
         if o.shape == (4,):
-            if not np.all(np.isfinite(o)) or np.linalg.norm(o) < 1e-9:
+            if not all_finite(o) or np.linalg.norm(o) < 1e-9:
                 raise ValueError(f"camera reference: bad quaternion {orientation!r}")
-            o = Rotation.from_quat(o).as_matrix()
-        elif o.shape != (3, 3) or not np.all(np.isfinite(o)):
+            o = matrix_from_xyzw(o)
+        elif o.shape != (3, 3) or not all_finite(o):
             raise ValueError("camera reference: must be a quaternion (x, y, z, w) or a 3x3 rotation")
         self._cam_ref = o
         if zoom is not None and math.isfinite(zoom):
@@ -140,7 +141,7 @@ class Simulator:
         """(position ENU, quaternion x, y, z, w) of the camera frame (FLU, x = optical axis) in map."""
         s = self.state
         pos = s.position + s.rotation @ self.camera_offset
-        q = Rotation.from_matrix(self.camera_rotation).as_quat()
+        q = xyzw_from_matrix(self.camera_rotation)
         return pos, q
 
     def gimbal_joints(self) -> dict:

@@ -1,0 +1,52 @@
+"""Unit quaternion <-> rotation matrix for the per-step loops (thesis (2.24)).
+
+Hand-written because building a scipy ``Rotation`` costs ~37 µs from a matrix and ~9 µs from a quaternion here
+(scipy 1.17's array-API dispatch), and the graph converts several times per 10 ms step in several nodes. Anything
+that is not per step uses scipy. Quaternions are ROS order (x, y, z, w) unless the name says w-first.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def matrix_from_wxyz(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Rotation matrix (2.24) of a unit quaternion; maps body components to world components."""
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (w * y + x * z)],
+        [2 * (w * z + x * y), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (w * x + y * z), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_from_xyzw(q) -> np.ndarray:
+    """Rotation matrix of a quaternion in ROS order, normalised first (a message need not be exactly unit)."""
+    x, y, z, w = (float(v) for v in q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not n > 0.0 or not math.isfinite(n):
+        raise ValueError(f"quaternion {list(q)} has no direction")
+    return matrix_from_wxyz(w / n, x / n, y / n, z / n)
+
+
+def xyzw_from_matrix(R) -> np.ndarray:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Shepperd: the largest of the four as pivot)."""
+    m00, m01, m02 = float(R[0][0]), float(R[0][1]), float(R[0][2])
+    m10, m11, m12 = float(R[1][0]), float(R[1][1]), float(R[1][2])
+    m20, m21, m22 = float(R[2][0]), float(R[2][1]), float(R[2][2])
+    tr = m00 + m11 + m22
+    if tr >= max(m00, m11, m22):
+        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
+        q = (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
+        q = 0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(max(1.0 + m11 - m00 - m22, 0.0))
+        q = (m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s
+    else:
+        s = 2.0 * math.sqrt(max(1.0 + m22 - m00 - m11, 0.0))
+        q = (m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s
+    out = np.array(q)
+    out /= np.linalg.norm(out)
+    return -out if out[3] < 0 else out
