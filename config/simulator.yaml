@@ -13,3 +13,4 @@ simulator:
     diagnostics_period: 0.1    # s
     lockstep_window: 0.5       # s of sim time: a reference topic silent longer is not waited for
     lockstep_max_wait: 1.0     # s of wall time
+    lockstep_depth: 1          # periods of references in flight (1: the previous period must have arrived)

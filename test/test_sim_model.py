@@ -155,3 +155,22 @@ def test_state_view_gives_ros_quantities():
     s = QuadState(x)
     np.testing.assert_allclose(s.quaternion_xyzw, [0, 0, math.sin(math.pi / 4), math.cos(math.pi / 4)])
     np.testing.assert_allclose(s.velocity_body, [0.0, -1.0, 0.0], atol=1e-12)  # East is to the right (-y FLU)
+
+
+@pytest.mark.parametrize("d", [BEBOP_D, ANAFI_D])
+def test_compiled_period_equals_the_numpy_model(d):
+    """The CasADi period (traced from Quadrotor.derivative) and the NumPy RK4 give the same states, also when a
+    rotor command saturates (the compiled path then hands the period back to NumPy, where the clamps are)."""
+    p = QuadrotorParams.from_dict(d)
+    fast, slow = Quadrotor(p), Quadrotor(p, compiled=False)
+    x = hover_state_at([0.0, 0.0, 2.0], 0.3, p)
+    y = x.copy()
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        u = np.full(4, p.hover_speed()) * (1.0 + 0.05 * rng.standard_normal(4))
+        wind = rng.normal(size=3)
+        x, y = fast.step(x, u, 0.01, wind), slow.step(y, u, 0.01, wind)
+    assert np.abs(x - y).max() < 1e-10
+    u = np.full(4, 2.0 * p.omega_max)
+    x, y = fast.step(x, u, 0.01), slow.step(y, u, 0.01)
+    assert np.abs(x - y).max() < 1e-10 and x[13:17].max() <= p.omega_max

@@ -226,8 +226,8 @@ def _print_summary(outcome: dict) -> None:
           f"{outcome.get('message', '')}")
     if s:
         wall = outcome.get("mission_wall_s", outcome["wall_time_s"])
-        print(f"  trajectory {s['trajectory_duration_s']:.2f} s, flown in {s['mission_sim_time_s']:.2f} s of simulation "
-              f"time ({wall:.1f} s wall: {s['mission_sim_time_s'] / max(wall, 1e-9):.1f}x real time)")
+        print(f"  trajectory {s['trajectory_duration_s']:.2f} s, flown in {s['flight_sim_time_s']:.2f} s of simulation "
+              f"time ({wall:.1f} s wall: {s['flight_sim_time_s'] / max(wall, 1e-9):.1f}x real time)")
         print(f"  max position error {s['max_position_error_m']:.3f} m, max thrust-direction error "
               f"{s['max_thrust_direction_error_rad']:.3f} rad, max ground angle {s['max_ground_angle_deg']:.1f} deg")
     elif "summary_error" in outcome:

@@ -76,6 +76,7 @@ def flight_summary(path: str | Path) -> dict:
         raise ValueError(f"{path}: no /mission/flat_setpoint or /drone/odom messages: nothing was flown")
     stamps = sorted(sp)
     t0, t1 = stamps[0], stamps[-1]
+    max_ttime = max(v[3] for v in sp.values())
     inside = odom[(odom[:, 0] >= t0) & (odom[:, 0] <= t1)]
     _, errors = position_tracking_errors(stamps, [sp[s][:3] for s in stamps], odom[:, 0].astype(np.int64),
                                          odom[:, 1:4])
@@ -85,6 +86,9 @@ def flight_summary(path: str | Path) -> dict:
     return {
         "trajectory_duration_s": float(data["trajectory_duration"]),
         "mission_sim_time_s": (t1 - t0) * 1e-9,
+        # first reference to the first one at the end of the trajectory: the flight itself, without the hold
+        # references streamed after it until the recording stopped
+        "flight_sim_time_s": (next(t for t in stamps if sp[t][3] >= max_ttime) - t0) * 1e-9,
         "setpoints": len(stamps),
         "max_trajectory_time_s": float(max(v[3] for v in sp.values())),
         "matched_samples": len(matched),

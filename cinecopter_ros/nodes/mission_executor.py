@@ -32,6 +32,7 @@ from cinecopter_ros.camera.track import camera_references
 from cinecopter_ros.mission.executor import FlatReference, HeadingProfile, MissionExecutor
 from cinecopter_ros.profiles import load_profile
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
+from cinecopter_ros.ros.cdr import subscribe_decoded, take_over_sim_clock, to_time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
@@ -97,7 +98,7 @@ class MissionExecutorNode(Node):
         self.create_subscription(TrajectoryMsg, "/trajectory/active", self.on_trajectory, LATCHED, callback_group=latched)
         self.create_subscription(PlanningStatus, "/trajectory/status", self.on_status, LATCHED, callback_group=latched)
         self.create_subscription(FlightPlan, "/flight_plan/active", self.on_plan, LATCHED, callback_group=latched)
-        self.create_subscription(Odometry, "/drone/odom", self.on_odom, STREAM, callback_group=latched)
+        subscribe_decoded(self, Odometry, "/drone/odom", self.on_odom, STREAM, callback_group=latched)
         self.setpoint_pub = self.create_publisher(MultiDOFJointTrajectory, "/mission/setpoint", STREAM)
         self.flat_pub = self.create_publisher(FlatSetpoint, "/mission/flat_setpoint", STREAM)
         self.period = period
@@ -105,7 +106,8 @@ class MissionExecutorNode(Node):
         if self.get_parameter("use_sim_time").value:
             # One tick per /clock message of the period grid, with that message's time: in the simulator's lockstep
             # every period gets its setpoint, whatever order the executor takes the clock and time-source events in.
-            self.create_subscription(Clock, "/clock", self.on_clock, STREAM, callback_group=latched)
+            self.feed_clock = take_over_sim_clock(self)
+            subscribe_decoded(self, Clock, "/clock", self.on_clock, STREAM, callback_group=latched)
         else:
             self.create_timer(period, self.tick, callback_group=MutuallyExclusiveCallbackGroup())
         # The action server lives in a second node with its own single-threaded executor thread: its execute is a
@@ -139,10 +141,14 @@ class MissionExecutorNode(Node):
         self.action_node.destroy_node()
 
     def on_clock(self, msg: Clock) -> None:
+        """A decoded /clock message (ros.cdr): sets the node's clock, then ticks on the period grid."""
         now = msg.clock.sec + msg.clock.nanosec * 1e-9
+        stamp = to_time_msg(msg.clock)
+        if self.feed_clock is not None:
+            self.feed_clock(stamp)
         if now + 1e-9 >= self.next_tick or now < self.next_tick - 2 * self.period:  # due, or time jumped back
             self.next_tick = now + self.period
-            self.tick(now, msg.clock)
+            self.tick(now, stamp)
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def on_trajectory(self, msg: TrajectoryMsg) -> None:

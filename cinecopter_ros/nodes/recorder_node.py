@@ -23,6 +23,7 @@ import time
 
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from rclpy.parameter import Parameter
 
 from cinecopter_ros.bag.errors import BagError
@@ -31,7 +32,8 @@ from cinecopter_ros.bag.ros_qos import RECORDER_DEPTH, profile_from_rclpy, subsc
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.bag.writer import BagWriter
-from cinecopter_ros.ros.runner import make_executor, signal_stopped_context
+from cinecopter_ros.ros.cdr import decoder, take_over_sim_clock
+from cinecopter_ros.ros.runner import make_executor, settle_garbage_collector, signal_stopped_context
 
 NODE_NAME = "bag_recorder"
 
@@ -117,16 +119,27 @@ class RecorderNode(Node):
             if channel is None:
                 continue
             qos = subscription_qos(offers, int(self.params["depth"]))
-            self._subs[topic] = self.create_subscription(cls, topic, self._callback(channel, topic), qos, raw=True)
+            feed = None
+            if topic == "/clock" and msgtype == "rosgraph_msgs/msg/Clock":
+                # recorded anyway: let it set the graph clock too, instead of rclpy's second /clock subscription
+                feed = take_over_sim_clock(self)
+            self._subs[topic] = self.create_subscription(cls, topic, self._callback(channel, topic, feed), qos,
+                                                         raw=True)
             self.get_logger().info(
                 f"recording {topic} [{msgtype}] ({offers[0]['reliability']}, {offers[0]['durability']})")
 
-    def _callback(self, channel: int, topic: str):
+    def _callback(self, channel: int, topic: str, feed_clock=None):
         record = self.recorder.record
         clock = self._clock
         stop = self.stop
+        decode = decoder(Clock) if feed_clock is not None else None
 
         def on_message(data: bytes) -> None:
+            if feed_clock is not None:
+                try:
+                    feed_clock(decode(data).clock)
+                except Exception:  # noqa: BLE001 - a malformed /clock is still recorded as it came
+                    pass
             t = clock.now().nanoseconds
             if not record(channel, topic, data, t, t):
                 stop.set()
@@ -165,6 +178,7 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
             print(f"bag record: {exc}", file=sys.stderr)
             return 1 if isinstance(exc, BagError) else 2
         own(node)
+        settle_garbage_collector()
         executor = make_executor(node.params["executor"], context)
         executor.add_node(node)
         try:

@@ -75,7 +75,8 @@ class SimulatorNode(Node):
         self.sim = Simulator.from_dict(profile.physical, home=home, yaw=yaw,
                                        wind=WindModel(wind, gusts if gusts > 0 else None, seed),
                                        zoom_range=(profile.zoom_min, profile.zoom_max))
-        self.lockstep = Lockstep(window, max_wait, self.period)
+        depth = int(self.declare_parameter("lockstep_depth", 1).value)
+        self.lockstep = Lockstep(window, max_wait, self.period, depth)
         self.lock = threading.Lock()
         self.error = ""
         self.last_rejection = ""  # the newest reference the autopilot refused (NaN, jump), for /diagnostics

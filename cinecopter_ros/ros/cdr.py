@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 from typing import Callable
 
+from builtin_interfaces.msg import Time
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from cinecopter_ros.bag.schema import full_definition
@@ -44,6 +45,33 @@ def subscribe_decoded(node, msg_type, topic: str, callback, qos, **kwargs):
 
 
 def to_time_msg(stamp):
-    """A decoded ``builtin_interfaces/Time`` as the rclpy message a publisher needs."""
-    from builtin_interfaces.msg import Time
+    """A decoded ``builtin_interfaces/Time`` as the rclpy message a publisher needs (an rclpy one is kept)."""
+    if isinstance(stamp, Time):
+        return stamp
     return Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))
+
+
+class _ClockMessage:
+    __slots__ = ("clock",)
+
+    def __init__(self, clock):
+        self.clock = clock
+
+
+def take_over_sim_clock(node) -> Callable[[object], None] | None:
+    """When the node runs on sim time, drop rclpy's own /clock subscription and return ``feed(stamp)``, which sets
+    the node's clock from a /clock message the node takes anyway (decoded or raw); None on wall time.
+
+    Why: the node then takes each /clock message once instead of twice (rclpy's TimeSource subscribes for itself,
+    with message objects); at 100 Hz of sim time in lockstep that is a measurable share of a step. Uses rclpy's
+    TimeSource internals (``_time_source``, ``_clock_sub``); if they are not there, rclpy's subscription stays and
+    ``feed`` only repeats what it does.
+    """
+    source = getattr(node, "_time_source", None)
+    if source is None or not source.ros_time_is_active:
+        return None
+    sub = getattr(source, "_clock_sub", None)
+    if sub is not None:
+        node.destroy_subscription(sub)
+        source._clock_sub = None
+    return lambda stamp: source.clock_callback(_ClockMessage(to_time_msg(stamp)))

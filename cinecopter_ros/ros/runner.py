@@ -4,6 +4,7 @@ from __future__ import annotations
 import contextlib
 import os
 import faulthandler
+import gc
 import signal
 import sys
 import threading
@@ -14,6 +15,18 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+
+def settle_garbage_collector() -> None:
+    """After start-up: move what exists to the permanent generation and collect young objects 50x less often.
+
+    Why: a node allocates a few hundred short-lived objects per message (none in cycles), so CPython's default
+    threshold (700) runs a collection every few messages and rescans start-up objects; measured on the lockstep
+    graph, interleaved runs, +4 % real-time factor.
+    """
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(35000, 50, 100)
 
 
 def make_executor(kind: str | None = None, context=None):
@@ -46,6 +59,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, executo
     executor = None
     try:
         node = factory()
+        settle_garbage_collector()
         executor = make_executor(executor_kind)
         executor.add_node(node)
         while rclpy.ok():

@@ -14,8 +14,10 @@ import time
 
 
 class Lockstep:
-    def __init__(self, window: float = 0.5, max_wait: float = 1.0, period: float = 0.01):
-        self.window, self.max_wait, self.period = window, max_wait, period
+    def __init__(self, window: float = 0.5, max_wait: float = 1.0, period: float = 0.01, depth: int = 1):
+        if depth < 1:
+            raise ValueError(f"lockstep depth must be >= 1 period, got {depth}")
+        self.window, self.max_wait, self.period, self.depth = window, max_wait, period, int(depth)
         self.cond = threading.Condition()
         self.last_stamp: dict[str, float] = {}  # topic -> stamp (sim s) of its newest message
         self.dropped: set[str] = set()
@@ -28,7 +30,7 @@ class Lockstep:
 
     def _waiting_for(self, now: float) -> list[str]:
         return [topic for topic, stamp in self.last_stamp.items()
-                if topic not in self.dropped and now - self.window <= stamp < now - self.period - 1e-9]
+                if topic not in self.dropped and now - self.window <= stamp < now - self.depth * self.period - 1e-9]
 
     def live(self, now: float) -> list[str]:
         """Topics that published during the last ``window`` of simulation time and were not dropped."""

@@ -113,7 +113,7 @@ class Quadrotor:
     MAX_RATE = 60.0  # rad/s (~3400 deg/s)
 
     def __init__(self, params: QuadrotorParams, min_rate_hz: float = 200.0, gyroscopic: bool = True,
-                 reaction: bool = True):
+                 reaction: bool = True, compiled: bool = True):
         self.params = params
         self.min_rate_hz = float(min_rate_hz)
         if self.min_rate_hz < 200.0:
@@ -133,6 +133,32 @@ class Quadrotor:
         self._wn2 = p.motor_natural_frequency**2
         self._2zwn = 2.0 * p.motor_damping * p.motor_natural_frequency
         self._g = np.array([0.0, 0.0, -G])
+        self.compiled = compiled
+        self._rk4: dict = {}  # substep h -> compiled RK4 substep
+
+    def _compiled_period(self, h: float, n: int):
+        """n RK4 substeps of h with the unit-quaternion projection between them, as one CasADi function of
+        z = [x; ω_ref; v_wind], traced from :meth:`derivative` itself (NumPy object arrays of CasADi symbols run the
+        same code), so the model is written once. Second output: how far any substep took a rotor speed outside
+        [0, ω_max] (> 0: the caller redoes the period in NumPy, where those clamps are applied exactly).
+        Why: in NumPy a 10 ms period costs ~180 µs of small-array overhead, the compiled call ~20 µs."""
+        key = (h, n)
+        f = self._rk4.get(key)
+        if f is None:
+            import casadi as ca
+
+            Z = ca.SX.sym("z", STATE_SIZE + 7)
+            z = np.array([Z[i] for i in range(STATE_SIZE + 7)], dtype=object)
+            x, u, wind = z[:STATE_SIZE], z[STATE_SIZE:STATE_SIZE + 4], z[STATE_SIZE + 4:]
+            excess = 0.0
+            for _ in range(n):
+                x = rk4_step(self.derivative, x, h, u, wind)
+                inv = 1.0 / ca.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+                x = np.concatenate((x[:6], np.array([x[i] * inv for i in range(6, 10)], dtype=object), x[10:]))
+                for w in x[13:17]:
+                    excess = ca.fmax(excess, ca.fmax(-w, w - self.params.omega_max))
+            f = self._rk4[key] = ca.Function("rk4_period", [Z], [ca.vertcat(*x), excess])
+        return f
 
     def saturate(self, omega_ref) -> np.ndarray:
         """ESC input saturation: references clipped to [omega_min, omega_max]; NaN is refused."""
@@ -177,6 +203,12 @@ class Quadrotor:
             raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind!r}")
         n = substeps_for(dt, self.min_rate_hz)
         h = dt / n
+        if self.compiled:
+            x_new, excess = self._compiled_period(h, n)(np.concatenate((x, u, wv)))
+            if float(excess) <= 0.0:
+                x = self._project(np.asarray(x_new).ravel())  # the sign of q (the norm is already 1)
+                self.check(x)
+                return x
         for _ in range(n):
             x = rk4_step(self.derivative, x, h, u, wv)
             x = self._project(x)
