@@ -21,12 +21,15 @@ class Lockstep:
         self.cond = threading.Condition()
         self.last_stamp: dict[str, float] = {}  # topic -> stamp (sim s) of its newest message
         self.dropped: set[str] = set()
+        self.waiting_at: float | None = None  # the `now` a wait is blocked on
 
     def delivered(self, topic: str, stamp: float) -> None:
         with self.cond:
             self.last_stamp[topic] = max(stamp, self.last_stamp.get(topic, float("-inf")))
             self.dropped.discard(topic)
-            self.cond.notify_all()
+            # wake the waiting loop only when this delivery completes its set: one thread hand-off per step
+            if self.waiting_at is not None and not self._waiting_for(self.waiting_at):
+                self.cond.notify_all()
 
     def _waiting_for(self, now: float) -> list[str]:
         return [topic for topic, stamp in self.last_stamp.items()
@@ -42,12 +45,16 @@ class Lockstep:
         """Block until every live topic delivered for ``now``; return the topics dropped by this wait."""
         deadline = time.monotonic() + self.max_wait
         with self.cond:
-            while True:
-                missing = self._waiting_for(now)
-                remaining = deadline - time.monotonic()
-                if not missing:
-                    return []
-                if remaining <= 0:
-                    self.dropped.update(missing)
-                    return missing
-                self.cond.wait(remaining)
+            try:
+                self.waiting_at = now
+                while True:
+                    missing = self._waiting_for(now)
+                    remaining = deadline - time.monotonic()
+                    if not missing:
+                        return []
+                    if remaining <= 0:
+                        self.dropped.update(missing)
+                        return missing
+                    self.cond.wait(remaining)
+            finally:
+                self.waiting_at = None

@@ -1,0 +1,43 @@
+"""sim/lockstep.py: the clock waits for every live reference topic's previous period, and drops a silent one."""
+import threading
+import time
+
+from cinecopter_ros.sim.lockstep import Lockstep
+
+
+def test_wait_returns_once_every_live_topic_delivered_the_previous_period():
+    ls = Lockstep(window=0.5, max_wait=2.0, period=0.01)
+    for topic in ("a", "b"):
+        ls.delivered(topic, 0.99)  # both live, both at the previous period of t = 1.00
+    assert ls.wait(1.00) == []
+    assert sorted(ls.live(1.01)) == ["a", "b"]
+    done = []
+    waiter = threading.Thread(target=lambda: done.append(ls.wait(1.01)))
+    t0 = time.monotonic()
+    waiter.start()
+    time.sleep(0.05)
+    ls.delivered("a", 1.00)
+    time.sleep(0.05)
+    assert not done  # "b" still missing: no wake-up that returns
+    ls.delivered("b", 1.00)
+    waiter.join(1.0)
+    assert done == [[]] and time.monotonic() - t0 < 1.0
+
+
+def test_a_silent_topic_is_dropped_after_max_wait_and_rejoins_with_its_next_message():
+    ls = Lockstep(window=0.5, max_wait=0.2, period=0.01)
+    ls.delivered("a", 0.99)
+    ls.delivered("b", 0.99)
+    ls.delivered("a", 1.00)
+    t0 = time.monotonic()
+    assert ls.wait(1.01) == ["b"]
+    assert 0.15 < time.monotonic() - t0 < 1.0
+    assert ls.live(1.01) == ["a"]
+    ls.delivered("b", 1.01)
+    assert sorted(ls.live(1.02)) == ["a", "b"]
+
+
+def test_depth_two_lets_one_more_period_be_in_flight():
+    ls = Lockstep(window=0.5, max_wait=0.2, period=0.01, depth=2)
+    ls.delivered("a", 0.99)
+    assert ls.wait(1.01) == []  # 0.99 >= 1.01 - 2 periods
