@@ -168,9 +168,11 @@ def test_compiled_period_equals_the_numpy_model(d):
     rng = np.random.default_rng(1)
     for _ in range(300):
         u = np.full(4, p.hover_speed()) * (1.0 + 0.05 * rng.standard_normal(4))
-        wind = rng.normal(size=3)
+        wind = rng.normal(size=(2, 3)) if rng.random() < 0.5 else rng.normal(size=3)  # per substep or held
         x, y = fast.step(x, u, 0.01, wind), slow.step(y, u, 0.01, wind)
     assert np.abs(x - y).max() < 1e-10
     u = np.full(4, 2.0 * p.omega_max)
     x, y = fast.step(x, u, 0.01), slow.step(y, u, 0.01)
     assert np.abs(x - y).max() < 1e-10 and x[13:17].max() <= p.omega_max
+    with pytest.raises(ValueError, match="one such row per substep"):
+        fast.step(x, u, 0.01, np.zeros((3, 3)))  # 0.01 s at >= 200 Hz is 2 substeps

@@ -138,7 +138,7 @@ class Quadrotor:
 
     def _compiled_period(self, h: float, n: int):
         """n RK4 substeps of h with the unit-quaternion projection between them, as one CasADi function of
-        z = [x; ω_ref; v_wind], traced from :meth:`derivative` itself (NumPy object arrays of CasADi symbols run the
+        z = [x; ω_ref; v_wind of each substep], traced from :meth:`derivative` itself (NumPy object arrays of CasADi symbols run the
         same code), so the model is written once. Second output: how far any substep took a rotor speed outside
         [0, ω_max] (> 0: the caller redoes the period in NumPy, where those clamps are applied exactly).
         Why: in NumPy a 10 ms period costs ~180 µs of small-array overhead, the compiled call ~20 µs."""
@@ -147,11 +147,12 @@ class Quadrotor:
         if f is None:
             import casadi as ca
 
-            Z = ca.SX.sym("z", STATE_SIZE + 7)
-            z = np.array([Z[i] for i in range(STATE_SIZE + 7)], dtype=object)
-            x, u, wind = z[:STATE_SIZE], z[STATE_SIZE:STATE_SIZE + 4], z[STATE_SIZE + 4:]
+            Z = ca.SX.sym("z", STATE_SIZE + 4 + 3 * n)
+            z = np.array([Z[i] for i in range(Z.numel())], dtype=object)
+            x, u = z[:STATE_SIZE], z[STATE_SIZE:STATE_SIZE + 4]
             excess = 0.0
-            for _ in range(n):
+            for k in range(n):
+                wind = z[STATE_SIZE + 4 + 3 * k:STATE_SIZE + 7 + 3 * k]
                 x = rk4_step(self.derivative, x, h, u, wind)
                 inv = 1.0 / ca.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
                 x = np.concatenate((x[:6], np.array([x[i] * inv for i in range(6, 10)], dtype=object), x[10:]))
@@ -193,24 +194,28 @@ class Quadrotor:
         return np.concatenate((v, acc, qd, omd, wd, wdd))
 
     def step(self, x: np.ndarray, omega_ref, dt: float, wind=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """Advance by dt (split into RK4 substeps of at most 1/min_rate_hz) with a held rotor command and wind.
+        """Advance by dt (split into n RK4 substeps of at most 1/min_rate_hz) with a held rotor command; ``wind``
+        is one velocity (3,) held over dt, or one per substep (n, 3) (gusts resolved at the physics rate).
 
         Returns the new state vector; raises SimulationDiverged when the state leaves the envelope.
         """
         u = self.saturate(omega_ref)
-        wv = np.asarray(wind, dtype=float)
-        if wv.shape != (3,) or not all_finite(wv):
-            raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), got {wind!r}")
         n = substeps_for(dt, self.min_rate_hz)
         h = dt / n
+        wv = np.asarray(wind, dtype=float)
+        if wv.shape == (3,):
+            wv = np.broadcast_to(wv, (n, 3))
+        if wv.shape != (n, 3) or not all_finite(wv):
+            raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), or one such row per substep ({n}), "
+                             f"got {wind!r}")
         if self.compiled:
-            x_new, excess = self._compiled_period(h, n)(np.concatenate((x, u, wv)))
+            x_new, excess = self._compiled_period(h, n)(np.concatenate((x, u, wv.ravel())))
             if float(excess) <= 0.0:
                 x = self._project(np.asarray(x_new).ravel())  # the sign of q (the norm is already 1)
                 self.check(x)
                 return x
-        for _ in range(n):
-            x = rk4_step(self.derivative, x, h, u, wv)
+        for k in range(n):
+            x = rk4_step(self.derivative, x, h, u, wv[k])
             x = self._project(x)
         self.check(x)
         return x

@@ -115,8 +115,8 @@ class Simulator:
         n = max(1, math.ceil(period * self.model.min_rate_hz - 1e-9))
         h = period / n
         # wind sampled per substep, so gusts are resolved at the physics rate
-        for k in range(n):
-            self.x = self.model.step(self.x, out.control.rotor_speeds, h, self.wind(self.time + k * h))
+        winds = np.array([self.wind(self.time + k * h) for k in range(n)])
+        self.x = self.model.step(self.x, out.control.rotor_speeds, period, winds)
         self.time += period
         R = self.state.rotation
         ref = self._cam_ref if self._cam_ref is not None else rot_z(zyx_angles(R)[0])
