@@ -34,9 +34,11 @@ def make_executor(kind: str | None = None, context=None):
 
     Why events: the SingleThreadedExecutor rebuilds its wait set in Python on every wake-up; measured here it costs
     ~300 µs of CPU per received message against ~120 µs for the EventsExecutor (C++ event queue), and the lockstep
-    graph moves ~30 messages per 10 ms step. It supports what the nodes use: sim-time timers, services, actions and
-    coroutine tasks (checked by the graph tests). Never the MultiThreadedExecutor: it hands a waiting coroutine to its
-    pool on every wake-up and keeps each hand-out in a list it scans, which grows for as long as the coroutine waits.
+    graph moves ~30 messages per 10 ms step. It supports what the nodes use: sim-time timers, services, actions
+    (checked by the graph tests). But it polls a pending coroutine in a busy loop (a full core, measured), so no node
+    keeps one waiting on it: the mission executor's action runs on its own SingleThreadedExecutor thread. Never the
+    MultiThreadedExecutor: it hands a waiting coroutine to its pool on every wake-up and keeps each hand-out in a list
+    it scans, which grows for as long as the coroutine waits.
     """
     kind = kind or os.environ.get("CINECOPTER_EXECUTOR", "events")
     if kind == "events":
