@@ -87,7 +87,10 @@ class CameraControllerNode(Node):
     def _report(self, key: str, text: str, error: bool = False) -> None:
         if key not in self.reported:
             self.reported.add(key)
-            (self.get_logger().error if error else self.get_logger().warning)(text)
+            if error:  # one call site per severity (rclpy refuses a call site whose severity changes)
+                self.get_logger().error(text)
+            else:
+                self.get_logger().warning(text)
 
     def _controller_for(self, plan_id: str) -> CameraController | None:
         with self.lock:

@@ -58,8 +58,12 @@ class TrajectoryPlannerNode(Node):
                              solve_time=float(solve_time))
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)
-        log = self.get_logger().info if state != PlanningStatus.STATE_FAILED else self.get_logger().error
-        log(f"{plan_id}: {state}: {message}")
+        # one call site per severity: rclpy refuses a call site whose severity changes ("Logger severity cannot be
+        # changed between calls"), which turned a failed plan after a good one into an internal error
+        if state == PlanningStatus.STATE_FAILED:
+            self.get_logger().error(f"{plan_id}: {state}: {message}")
+        else:
+            self.get_logger().info(f"{plan_id}: {state}: {message}")
 
     def _work(self) -> None:
         while True:
