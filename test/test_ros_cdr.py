@@ -7,7 +7,8 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
-from cinecopter_ros.ros.cdr import decoder, to_time_msg, type_name
+from cinecopter_ros.ros.cdr import decoder, type_name
+from cinecopter_ros.ros.stamps import stamp_seconds, time_msg, to_time_msg
 
 
 def test_decoded_custom_and_standard_messages_match_the_rclpy_ones():
@@ -38,3 +39,12 @@ def test_decoded_custom_and_standard_messages_match_the_rclpy_ones():
     assert isinstance(t, Time) and (t.sec, t.nanosec) == (7, 10_000_000)
     assert to_time_msg(t) is t
     assert type_name(FlatSetpoint) == "cinecopter_msgs/msg/FlatSetpoint"
+
+
+def test_stamps_round_to_the_nanosecond_and_carry_into_seconds():
+    t = time_msg(12.25)
+    assert (t.sec, t.nanosec) == (12, 250_000_000) and stamp_seconds(t) == 12.25
+    t = time_msg(2.9999999999)  # the fraction rounds up to a whole second
+    assert (t.sec, t.nanosec) == (3, 0)
+    t = time_msg(-0.5)
+    assert (t.sec, t.nanosec) == (-1, 500_000_000)

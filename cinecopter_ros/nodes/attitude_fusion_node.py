@@ -20,16 +20,13 @@ from sensor_msgs.msg import JointState
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
 from cinecopter_ros.camera.attitude_adapter import AttitudeFusion
 from cinecopter_ros.profiles import load_profile
-from cinecopter_ros.ros.cdr import subscribe_decoded, to_time_msg
+from cinecopter_ros.ros.cdr import subscribe_decoded
+from cinecopter_ros.ros.stamps import stamp_seconds, to_time_msg
 from cinecopter_ros.ros.qos import STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.quaternion import matrix_from_xyzw
 
 JOINTS = ["gimbal_yaw", "gimbal_pitch", "gimbal_roll"]
-
-
-def _sec(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _key(stamp) -> tuple:
@@ -67,7 +64,7 @@ class AttitudeFusionNode(Node):
             d.popitem(last=False)
 
     def on_setpoint(self, msg: FlatSetpoint) -> None:
-        k, now = _key(msg.header.stamp), _sec(msg.header.stamp)
+        k, now = _key(msg.header.stamp), stamp_seconds(msg.header.stamp)
         with self.lock:
             camera_alive = now - self.last_camera_time <= self.camera_timeout
             # pending setpoints whose heading reference never came (camera controller lost): fuse them anyway
@@ -92,7 +89,7 @@ class AttitudeFusionNode(Node):
     def on_heading(self, msg: HeadingReference) -> None:
         k = _key(msg.header.stamp)
         with self.lock:
-            self.last_camera_time = max(self.last_camera_time, _sec(msg.header.stamp))
+            self.last_camera_time = max(self.last_camera_time, stamp_seconds(msg.header.stamp))
             self.last_heading = msg
             setpoint = self.setpoints.pop(k, None)
             if setpoint is None:
@@ -126,7 +123,7 @@ class AttitudeFusionNode(Node):
         js.header.stamp, js.header.frame_id = stamp, "base_link"
         self.att_pub.publish(att)
         self.gimbal_pub.publish(js)
-        now = _sec(sp.header.stamp)
+        now = stamp_seconds(sp.header.stamp)
         if (out.held or not out.gimbal.within) and now - self.last_warn > 2.0:
             self.last_warn = now
             self.get_logger().warning("attitude fusion singular: last attitude held" if out.held

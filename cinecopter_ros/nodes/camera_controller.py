@@ -22,7 +22,8 @@ from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
 from cinecopter_ros.profiles import find_config_file, load_profile
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
-from cinecopter_ros.ros.cdr import subscribe_decoded, to_time_msg
+from cinecopter_ros.ros.cdr import subscribe_decoded
+from cinecopter_ros.ros.stamps import stamp_seconds, to_time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
@@ -122,7 +123,7 @@ class CameraControllerNode(Node):
         msg.header.stamp = to_time_msg(msg.header.stamp)  # published again as the references' stamp
         controller = self._controller_for(msg.plan_id) if msg.plan_id else None
         if controller is not None and math.isfinite(msg.trajectory_time):
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            stamp = stamp_seconds(msg.header.stamp)
             periods = 1
             if self.last_stamp is not None:
                 elapsed = stamp - self.last_stamp

@@ -32,7 +32,8 @@ from cinecopter_ros.camera.track import camera_references
 from cinecopter_ros.mission.executor import FlatReference, HeadingProfile, MissionExecutor
 from cinecopter_ros.profiles import load_profile
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
-from cinecopter_ros.ros.cdr import subscribe_decoded, take_over_sim_clock, to_time_msg
+from cinecopter_ros.ros.cdr import subscribe_decoded, take_over_sim_clock
+from cinecopter_ros.ros.stamps import stamp_seconds, to_time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, trajectory_from_msg
@@ -142,7 +143,7 @@ class MissionExecutorNode(Node):
 
     def on_clock(self, msg: Clock) -> None:
         """A decoded /clock message (ros.cdr): sets the node's clock, then ticks on the period grid."""
-        now = msg.clock.sec + msg.clock.nanosec * 1e-9
+        now = stamp_seconds(msg.clock)
         stamp = to_time_msg(msg.clock)
         if self.feed_clock is not None:
             self.feed_clock(stamp)

@@ -28,6 +28,7 @@ from std_msgs.msg import Float64
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, HeadingReference
 from cinecopter_ros.profiles import load_profile
 from cinecopter_ros.ros.cdr import subscribe_decoded
+from cinecopter_ros.ros.stamps import stamp_seconds, time_msg
 from cinecopter_ros.ros.qos import STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.sim.controller import FlatSetpoint as CoreSetpoint
@@ -35,19 +36,6 @@ from cinecopter_ros.sim.lockstep import Lockstep
 from cinecopter_ros.sim.quadrotor import SimulationDiverged
 from cinecopter_ros.sim.simulator import Simulator
 from cinecopter_ros.sim.wind import WindModel
-
-REFERENCE_TOPICS = ("/mission/flat_setpoint", "/camera/heading_reference", "/camera/reference")
-
-
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def _time_msg(seconds: float):
-    from builtin_interfaces.msg import Time
-    ns = int(round(seconds * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
 
 def _vec(v) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
@@ -105,7 +93,7 @@ class SimulatorNode(Node):
         self.get_logger().warning(f"{topic}: ignored: {why}", throttle_duration_sec=2.0)
 
     def on_flat(self, msg: FlatSetpoint) -> None:
-        stamp = _seconds(msg.header.stamp)
+        stamp = stamp_seconds(msg.header.stamp)
         sp = CoreSetpoint(_vec(msg.position), _vec(msg.velocity), _vec(msg.acceleration), _vec(msg.jerk), _vec(msg.snap))
         heading_ok = math.isfinite(msg.heading) and math.isfinite(msg.heading_rate)
         with self.lock:
@@ -121,7 +109,7 @@ class SimulatorNode(Node):
         self.lockstep.delivered("/mission/flat_setpoint", stamp)
 
     def on_heading(self, msg: HeadingReference) -> None:
-        stamp = _seconds(msg.header.stamp)
+        stamp = stamp_seconds(msg.header.stamp)
         values = (msg.heading, msg.yaw_rate, msg.yaw_acceleration)
         if all(map(math.isfinite, values)):
             with self.lock:
@@ -131,7 +119,7 @@ class SimulatorNode(Node):
         self.lockstep.delivered("/camera/heading_reference", stamp)
 
     def on_camera(self, msg: CameraReference) -> None:
-        stamp = _seconds(msg.header.stamp)
+        stamp = stamp_seconds(msg.header.stamp)
         q = msg.orientation
         try:
             with self.lock:
@@ -184,7 +172,7 @@ class SimulatorNode(Node):
             step += 1
 
     def publish_outputs(self, now: float, step: int) -> None:
-        stamp = _time_msg(now)
+        stamp = time_msg(now)
         self.clock_pub.publish(Clock(clock=stamp))
         if step % self.output_every:
             return

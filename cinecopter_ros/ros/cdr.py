@@ -11,10 +11,10 @@ from __future__ import annotations
 import threading
 from typing import Callable
 
-from builtin_interfaces.msg import Time
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from cinecopter_ros.bag.schema import full_definition
+from cinecopter_ros.ros.stamps import to_time_msg
 
 _STORE = None
 _LOCK = threading.Lock()
@@ -43,13 +43,6 @@ def subscribe_decoded(node, msg_type, topic: str, callback, qos, **kwargs):
     """``node.create_subscription`` whose callback gets the rosbags-decoded message (see the module docstring)."""
     decode = decoder(msg_type)
     return node.create_subscription(msg_type, topic, lambda data: callback(decode(data)), qos, raw=True, **kwargs)
-
-
-def to_time_msg(stamp):
-    """A decoded ``builtin_interfaces/Time`` as the rclpy message a publisher needs (an rclpy one is kept)."""
-    if isinstance(stamp, Time):
-        return stamp
-    return Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))
 
 
 class _ClockMessage:

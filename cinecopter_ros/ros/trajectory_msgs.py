@@ -12,13 +12,8 @@ from nav_msgs.msg import Path
 
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_msgs.msg import TrajectoryPiece
+from cinecopter_ros.ros.stamps import time_msg
 from cinecopter_ros.planning.trajectory import BSplinePiece, PolynomialPiece, Trajectory
-
-
-def _stamp(seconds: float):
-    from builtin_interfaces.msg import Time
-    sec = int(np.floor(seconds))
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
 
 
 def trajectory_to_msg(traj: Trajectory, plan_id: str, margins: dict | None = None, solve_time: float = 0.0,
@@ -95,7 +90,7 @@ def trajectory_to_path(traj: Trajectory, dt: float = 0.1, stamp_offset: float = 
     for ti, p in zip(t, positions):
         pose = PoseStamped()
         pose.header.frame_id = "map"
-        pose.header.stamp = _stamp(stamp_offset + float(ti))
+        pose.header.stamp = time_msg(stamp_offset + float(ti))
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, p)
         pose.pose.orientation.w = 1.0
         path.poses.append(pose)
