@@ -41,18 +41,16 @@ class _LocalPolynomials:
     def __init__(self, spline: BSpline):
         # one axis at a time: from_spline takes scalar coefficients only
         axes = [PPoly.from_spline(BSpline(spline.t, spline.c[:, j], spline.k)) for j in range(spline.c.shape[1])]
-        self.breaks = axes[0].x
-        self.coefficients = np.stack([pp.c[::-1] for pp in axes], axis=-1)  # (k+1, intervals, 3), lowest power first
+        nonempty = np.diff(axes[0].x) > 0  # clamped ends repeat knots: drop their empty intervals
+        self.starts = axes[0].x[:-1][nonempty]
+        # (k+1, intervals, 3), lowest power first
+        self.coefficients = np.stack([pp.c[::-1][:, nonempty] for pp in axes], axis=-1)
         self.degree = spline.k
 
     def derivatives(self, t: float, count: int) -> np.ndarray:
-        i = int(np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.breaks) - 2))
-        while i > 0 and self.breaks[i + 1] - self.breaks[i] <= 0:  # clamped ends repeat knots: empty intervals
-            i -= 1
-        while i < len(self.breaks) - 2 and self.breaks[i + 1] <= self.breaks[i]:
-            i += 1
+        i = min(max(int(np.searchsorted(self.starts, t, side="right")) - 1, 0), len(self.starts) - 1)
         A = self.coefficients[:, i, :]
-        return _derivative_weights(t - self.breaks[i], self.degree, count) @ A
+        return _derivative_weights(t - self.starts[i], self.degree, count) @ A
 
 
 @dataclass
