@@ -1,8 +1,9 @@
 """Unit quaternion <-> rotation matrix for the per-step loops (thesis (2.24)).
 
 Hand-written because building a scipy ``Rotation`` costs ~37 µs from a matrix and ~9 µs from a quaternion here
-(scipy 1.17's array-API dispatch), and the graph converts several times per 10 ms step in several nodes. Anything
-that is not per step uses scipy. Quaternions are ROS order (x, y, z, w) unless the name says w-first.
+(scipy 1.17's array-API dispatch), and the graph converts several times per 10 ms step in several nodes; the
+simulator's w-first helpers (sim/quadrotor.py) use these too, so each conversion is written once. Other rotation work
+(Euler angles, rotation vectors, slerp) uses scipy. Quaternions are ROS order (x, y, z, w) unless the name says w-first.
 """
 from __future__ import annotations
 

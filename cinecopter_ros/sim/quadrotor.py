@@ -26,7 +26,7 @@ import numpy as np
 from cinecopter_ros.sim.integrator import rk4_step, substeps_for
 from cinecopter_ros.sim.params import G, QuadrotorParams
 from cinecopter_ros.vec3 import all_finite, cross3
-from cinecopter_ros.quaternion import matrix_from_wxyz
+from cinecopter_ros.quaternion import matrix_from_wxyz, xyzw_from_matrix
 
 STATE_SIZE = 21
 I_POS, I_VEL, I_QUAT, I_RATE, I_W, I_WDOT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17), slice(17, 21)
@@ -43,11 +43,8 @@ def quat_to_matrix(q) -> np.ndarray:
 
 def matrix_to_quat(R) -> np.ndarray:
     """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
-    q = np.array([w, x, y, z])
-    return q if w >= 0 else -q
+    x, y, z, w = xyzw_from_matrix(R)  # w >= 0 already
+    return np.array([w, x, y, z])
 
 
 @dataclass
@@ -134,7 +131,7 @@ class Quadrotor:
         self._2zwn = 2.0 * p.motor_damping * p.motor_natural_frequency
         self._g = np.array([0.0, 0.0, -G])
         self.compiled = compiled
-        self._rk4: dict = {}  # substep h -> compiled RK4 substep
+        self._periods: dict = {}  # (h, n) -> compiled period
 
     def _compiled_period(self, h: float, n: int):
         """n RK4 substeps of h with the unit-quaternion projection between them, as one CasADi function of
@@ -143,7 +140,7 @@ class Quadrotor:
         [0, ω_max] (> 0: the caller redoes the period in NumPy, where those clamps are applied exactly).
         Why: in NumPy a 10 ms period costs ~180 µs of small-array overhead, the compiled call ~20 µs."""
         key = (h, n)
-        f = self._rk4.get(key)
+        f = self._periods.get(key)
         if f is None:
             import casadi as ca
 
@@ -158,7 +155,7 @@ class Quadrotor:
                 x = np.concatenate((x[:6], np.array([x[i] * inv for i in range(6, 10)], dtype=object), x[10:]))
                 for w in x[13:17]:
                     excess = ca.fmax(excess, ca.fmax(-w, w - self.params.omega_max))
-            f = self._rk4[key] = ca.Function("rk4_period", [Z], [ca.vertcat(*x), excess])
+            f = self._periods[key] = ca.Function("rk4_period", [Z], [ca.vertcat(*x), excess])
         return f
 
     def saturate(self, omega_ref) -> np.ndarray:
@@ -208,15 +205,12 @@ class Quadrotor:
         if wv.shape != (n, 3) or not all_finite(wv):
             raise ValueError(f"wind must be 3 finite numbers (m/s, ENU), or one such row per substep ({n}), "
                              f"got {wind!r}")
-        if self.compiled:
-            x_new, excess = self._compiled_period(h, n)(np.concatenate((x, u, wv.ravel())))
-            if float(excess) <= 0.0:
-                x = self._project(np.asarray(x_new).ravel())  # the sign of q (the norm is already 1)
-                self.check(x)
-                return x
-        for k in range(n):
-            x = rk4_step(self.derivative, x, h, u, wv[k])
-            x = self._project(x)
+        x_new, excess = self._compiled_period(h, n)(np.concatenate((x, u, wv.ravel()))) if self.compiled else (None, 1)
+        if float(excess) <= 0.0:
+            x = self._project(np.asarray(x_new).ravel())  # the sign of q (the norm is already 1)
+        else:  # NumPy, substep by substep, where the rotor clamps of _project apply
+            for k in range(n):
+                x = self._project(rk4_step(self.derivative, x, h, u, wv[k]))
         self.check(x)
         return x
 
