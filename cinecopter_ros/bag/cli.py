@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import BagError
 
-EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
+from cinecopter_ros.cli.exits import EXIT_INVALID, EXIT_OK, EXIT_USAGE
 
 
 def _err(msg: str) -> None:

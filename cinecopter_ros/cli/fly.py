@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 from cinecopter_ros.cli.graph import NodeSpec, node_pid, start_node, stop_node
-from cinecopter_ros.cli.rosclient import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
-                                          EXIT_USAGE, fail)
+from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
+                                      EXIT_USAGE, fail)
 
 #: Without these the flight cannot go on (or its record is lost); the others may die mid-flight, the autopilot copes.
 CRITICAL_NODES = ("simulator", "mission_executor", "recorder")

@@ -10,8 +10,8 @@ from action_msgs.msg import GoalStatus
 from action_msgs.srv import CancelGoal
 from rclpy.action import ActionClient
 
-from cinecopter_ros.cli.rosclient import (EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE, Unreachable, call_service,
-                                          client_node, fail)
+from cinecopter_ros.cli.exits import EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE, fail
+from cinecopter_ros.cli.rosclient import Unreachable, call_service, client_node
 
 ACTION = "/mission/execute"
 

@@ -5,8 +5,8 @@ import json
 import sys
 from pathlib import Path
 
-from cinecopter_ros.cli.rosclient import (EXIT_INVALID, EXIT_OK, EXIT_UNREACHABLE, Unreachable, call_service,
-                                          client_node, fail)
+from cinecopter_ros.cli.exits import EXIT_INVALID, EXIT_OK, EXIT_UNREACHABLE, fail
+from cinecopter_ros.cli.rosclient import Unreachable, call_service, client_node
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.flightplan.textio import MAX_PLAN_BYTES as MAX_FILE_BYTES
 

@@ -10,7 +10,7 @@ import json
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_INVALID = 0, 1
+from cinecopter_ros.cli.exits import EXIT_OK, write_from_bag
 
 
 def add_parser(sub) -> None:
@@ -22,18 +22,12 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from cinecopter_ros.viz.flight_data import FlightBagError
     from cinecopter_ros.viz.report import PLOTS, write_report
 
     out = args.output or args.bag.with_name(args.bag.stem + ".report")
-    try:
-        page = write_report(args.bag, out)
-    except FlightBagError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INVALID
-    except OSError as exc:
-        print(f"error: cannot write the report into {out}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_INVALID
+    page, code = write_from_bag(write_report, args.bag, out, f"the report into {out}")
+    if page is None:
+        return code
     if args.json:
         print(json.dumps({"bag": str(args.bag), "html": str(page), "markdown": str(page.with_name("report.md")),
                           "plots": [str(page.parent / p) for p in PLOTS]}))

@@ -2,13 +2,10 @@
 from __future__ import annotations
 
 import contextlib
-import sys
 import time
 
 import rclpy
 from rclpy.node import Node
-
-EXIT_OK, EXIT_INVALID, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_MISSION, EXIT_UNREACHABLE = 0, 1, 2, 3, 4, 5
 
 
 class Unreachable(RuntimeError):
@@ -40,6 +37,3 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float = 10.0
     return future.result()
 
 
-def fail(message: str, code: int) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return code

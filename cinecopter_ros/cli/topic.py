@@ -9,7 +9,8 @@ import rclpy
 import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from cinecopter_ros.cli.rosclient import EXIT_OK, EXIT_UNREACHABLE, client_node, fail
+from cinecopter_ros.cli.exits import EXIT_OK, EXIT_UNREACHABLE, fail
+from cinecopter_ros.cli.rosclient import client_node
 from cinecopter_ros.ros.message_utils import import_type, to_plain
 
 

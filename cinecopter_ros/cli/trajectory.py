@@ -6,7 +6,7 @@ import math
 import sys
 from pathlib import Path
 
-from cinecopter_ros.cli.rosclient import EXIT_INFEASIBLE, EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail
+from cinecopter_ros.cli.exits import EXIT_INFEASIBLE, EXIT_INVALID, EXIT_OK, EXIT_USAGE, fail
 
 
 def parse_vector(text: str, what: str) -> tuple[float, float, float]:

@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_INVALID = 0, 1
+from cinecopter_ros.cli.exits import EXIT_INVALID, EXIT_OK, fail, write_from_bag
 
 
 def add_parser(sub) -> None:
@@ -31,24 +31,17 @@ def _viewer() -> str | None:
 
 
 def run(args) -> int:
-    from cinecopter_ros.viz.flight_data import FlightBagError
     from cinecopter_ros.viz.rerun_view import write_rrd
 
     out = args.output or args.bag.with_suffix(".rrd")
-    try:
-        path = write_rrd(args.bag, out)
-    except FlightBagError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INVALID
-    except OSError as exc:
-        print(f"error: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_INVALID
+    path, code = write_from_bag(write_rrd, args.bag, out, str(out))
+    if path is None:
+        return code
     spawned = None
     if args.spawn:
         viewer = _viewer()
         if viewer is None:
-            print(f"error: no rerun viewer found (install rerun-sdk); the recording is at {path}", file=sys.stderr)
-            return EXIT_INVALID
+            return fail(f"no rerun viewer found (install rerun-sdk); the recording is at {path}", EXIT_INVALID)
         # detached: the viewer outlives this command, as a user expects from "open"
         proc = subprocess.Popen([viewer, str(path)], stdin=subprocess.DEVNULL, start_new_session=True)
         spawned = proc.pid
