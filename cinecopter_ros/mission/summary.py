@@ -12,11 +12,9 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from cinecopter_ros.ros.stamps import stamp_nanoseconds
+
 TOPICS = ("/mission/flat_setpoint", "/drone/odom", "/diagnostics", "/trajectory/active")
-
-
-def _stamp_ns(header) -> int:
-    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
 
 
 def read_flight(path: str | Path) -> dict:
@@ -26,10 +24,10 @@ def read_flight(path: str | Path) -> dict:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _, channel, _, msg in reader.iter_decoded_messages(topics=list(TOPICS)):
             if channel.topic == "/mission/flat_setpoint":
-                setpoints[_stamp_ns(msg.header)] = (msg.position.x, msg.position.y, msg.position.z, msg.trajectory_time)
+                setpoints[stamp_nanoseconds(msg.header.stamp)] = (msg.position.x, msg.position.y, msg.position.z, msg.trajectory_time)
             elif channel.topic == "/drone/odom":
                 p, q = msg.pose.pose.position, msg.pose.pose.orientation
-                odom.append((_stamp_ns(msg.header), p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+                odom.append((stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w))
             elif channel.topic == "/diagnostics":
                 for status in msg.status:
                     for kv in status.values:

@@ -9,6 +9,11 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def stamp_nanoseconds(stamp) -> int:
+    """Integer nanoseconds of a Time (exact: bag log times and stamps compare equal on the 10 ms grid)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def time_msg(seconds: float) -> Time:
     """The Time of ``seconds``, rounded to the nanosecond (carries into ``sec`` when the fraction rounds up)."""
     sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)

@@ -21,6 +21,7 @@ except ImportError:  # mcap reads uncompressed and lz4 chunks without it
 
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.info import read_info
+from cinecopter_ros.ros.stamps import stamp_nanoseconds
 
 # Without these there is no flight to look at: the plan, its trajectory, the reference flown and the drone's state.
 REQUIRED_TOPICS = ("/flight_plan/active", "/trajectory/active", "/mission/flat_setpoint", "/drone/odom")
@@ -96,10 +97,6 @@ class FlightData:
     missing_optional: list             # optional topics absent from the bag
 
 
-def _ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def _vec(v) -> tuple:
     return (v.x, v.y, v.z)
 
@@ -172,24 +169,24 @@ def load_flight(path: str | Path) -> FlightData:
             for _schema, channel, message, msg in reader.iter_decoded_messages(topics=wanted, log_time_order=True):
                 topic = channel.topic
                 if topic == "/mission/flat_setpoint":
-                    sp.append((_ns(msg.header.stamp), _vec(msg.position), _vec(msg.velocity), _vec(msg.acceleration),
+                    sp.append((stamp_nanoseconds(msg.header.stamp), _vec(msg.position), _vec(msg.velocity), _vec(msg.acceleration),
                                _vec(msg.jerk), _vec(msg.snap), msg.trajectory_time, msg.heading))
                 elif topic == "/drone/odom":
                     p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
-                    od.append((_ns(msg.header.stamp), _vec(p), (q.x, q.y, q.z, q.w), _vec(v)))
+                    od.append((stamp_nanoseconds(msg.header.stamp), _vec(p), (q.x, q.y, q.z, q.w), _vec(v)))
                 elif topic == "/camera/pose":
                     p, q = msg.pose.position, msg.pose.orientation
-                    cp.append((_ns(msg.header.stamp), _vec(p), (q.x, q.y, q.z, q.w)))
+                    cp.append((stamp_nanoseconds(msg.header.stamp), _vec(p), (q.x, q.y, q.z, q.w)))
                 elif topic == "/camera/zoom":
                     cz.append((message.log_time, msg.data))
                 elif topic == "/camera/reference":
                     q = msg.orientation
-                    cr.append((_ns(msg.header.stamp), (q.x, q.y, q.z, q.w), msg.zoom))
+                    cr.append((stamp_nanoseconds(msg.header.stamp), (q.x, q.y, q.z, q.w), msg.zoom))
                 elif topic == "/camera/heading_reference":
-                    hr.append((_ns(msg.header.stamp), msg.heading))
+                    hr.append((stamp_nanoseconds(msg.header.stamp), msg.heading))
                 elif topic in ("/gimbal/joint_states", "/gimbal/command"):
                     by_name = dict(zip(msg.name, msg.position))
-                    row = (_ns(msg.header.stamp) or message.log_time,
+                    row = (stamp_nanoseconds(msg.header.stamp) or message.log_time,
                            tuple(by_name.get(f"gimbal_{a}", np.nan) for a in ("yaw", "pitch", "roll")))
                     (gj if topic == "/gimbal/joint_states" else gc).append(row)
                 elif topic == "/diagnostics":
