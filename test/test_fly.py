@@ -33,6 +33,7 @@ def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path, plan):
     assert code == 0, err
     s = doc["summary"]
     assert doc["success"] is True and doc["drone"] == "bebop2"
+    assert doc["scheduling"] == os.environ.get("CINECOPTER_SCHEDULING", "batch")  # lockstep: throughput-bound
     assert s["max_trajectory_time_s"] == pytest.approx(s["trajectory_duration_s"], abs=0.02)  # flown to the end
     assert s["mission_sim_time_s"] >= s["trajectory_duration_s"] > 0  # and the bag holds all of it
     assert s["trajectory_duration_s"] - 0.02 <= s["flight_sim_time_s"] <= s["mission_sim_time_s"]

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from cinecopter_ros.cli.graph import NodeSpec, node_pid, start_node, stop_node
+from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
 from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
                                       EXIT_USAGE, fail)
 
@@ -107,13 +108,17 @@ def run(args) -> int:
     env.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["CINECOPTER_RUN_DIR"] = str(run_dir)
+    if args.real_time_factor <= 0:
+        # in lockstep the graph is throughput-bound: no wake-up preemption between its nodes (ros/runner.py)
+        env.setdefault(SCHEDULING_ENV, "batch")
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     camera = not args.no_camera and _camera_available()
     nodes = _nodes(args, home, drone, wind, run_dir, camera)
     started_at = time.monotonic()
     say = (lambda *_: None) if args.json else (lambda m: print(m, file=sys.stderr, flush=True))
     say(f"graph on ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, logs in {run_dir}")
-    outcome: dict = {"plan": str(args.file), "bag": str(args.bag), "drone": drone, "backend": args.backend}
+    outcome: dict = {"plan": str(args.file), "bag": str(args.bag), "drone": drone, "backend": args.backend,
+                     "scheduling": env.get(SCHEDULING_ENV) or "inherited"}
     code = EXIT_OK
     try:
         for spec, ros_args in nodes:

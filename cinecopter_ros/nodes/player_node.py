@@ -28,7 +28,7 @@ from cinecopter_ros.bag.player import PlaybackBag, PlayOptions, play
 from cinecopter_ros.bag.ros_qos import rclpy_from_profile
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
-from cinecopter_ros.ros.runner import signal_stopped_context
+from cinecopter_ros.ros.runner import scheduling_error, signal_stopped_context
 
 NODE_NAME = "bag_player"
 CLOCK_TOPIC = "/clock"
@@ -107,6 +107,10 @@ class PlayerNode(Node):
 def run(params: dict | None = None, args: list[str] | None = None) -> int:
     """Play the bag once (or in a loop until SIGINT/SIGTERM); ``params`` override ROS parameters."""
     overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+    error = scheduling_error()  # before rclpy starts its threads: they inherit the policy
+    if error:
+        print(f"bag play: {error}", file=sys.stderr)
+        return 2
     with signal_stopped_context(args) as (context, stop, own):
         try:
             node = PlayerNode(overrides, context=context)

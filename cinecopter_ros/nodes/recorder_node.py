@@ -33,7 +33,8 @@ from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.bag.writer import BagWriter
 from cinecopter_ros.ros.cdr import decoder, take_over_sim_clock
-from cinecopter_ros.ros.runner import make_executor, settle_garbage_collector, signal_stopped_context
+from cinecopter_ros.ros.runner import (make_executor, scheduling_error, settle_garbage_collector,
+                                       signal_stopped_context)
 
 NODE_NAME = "bag_recorder"
 
@@ -169,6 +170,10 @@ class RecorderNode(Node):
 def run(params: dict | None = None, args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM or ``duration``; ``params`` override ROS parameters."""
     overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+    error = scheduling_error()  # before rclpy starts its threads: they inherit the policy
+    if error:
+        print(f"bag record: {error}", file=sys.stderr)
+        return 2
     # Our handlers, from before the node exists until the file is closed: a signal at any point
     # ends the recording through finish(), never by the default action halfway through a write.
     with signal_stopped_context(args) as (context, stop, own):

@@ -16,6 +16,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from cinecopter_ros.ros.scheduling import scheduling_error
+
 
 def settle_garbage_collector() -> None:
     """After start-up: move what exists to the permanent generation and collect young objects 50x less often.
@@ -52,6 +54,10 @@ def make_executor(kind: str | None = None, context=None):
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, executor_kind: str | None = None) -> int:
     """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack: a hung node tells where
+    error = scheduling_error()
+    if error:
+        print(f"fatal: {error}", file=sys.stderr)
+        return 1
     rclpy.init(args=sys.argv if args is None else args)
     # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a context shutdown;
     # a Python-level handler would only run once the executor's wait returns. The loop re-checks the context
