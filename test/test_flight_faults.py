@@ -17,7 +17,7 @@ from nav_msgs.msg import Odometry
 from rclpy.action import ActionClient
 from rosgraph_msgs.msg import Clock
 
-from conftest import ROOT
+from conftest import ROOT, wait_until
 
 from cinecopter_msgs.action import ExecuteMission
 from cinecopter_msgs.msg import FlatSetpoint
@@ -166,3 +166,24 @@ def test_nan_and_jumping_references_hold_the_last_safe_setpoint(start_node, ros_
     odom = ros_client.collect(Odometry, "/drone/odom", STREAM, until=lambda m: len(m) > 20, timeout=30)
     p = odom[-1].pose.pose.position
     assert np.linalg.norm([p.x - 1.0, p.y - 2.0, p.z - 3.0]) < 0.1  # neither NaN nor the jump was flown
+
+
+def test_the_executor_takes_the_odometry_between_missions_only_and_flies_the_next_one(flight, ros_client):
+    def executor_reads_odometry() -> bool:
+        ros_client.spin_for(0.05)
+        return any(i.node_name == "mission_executor_action"
+                   for i in ros_client.node.get_subscriptions_info_by_topic("/drone/odom"))
+
+    assert executor_reads_odometry()
+    first = Mission(ros_client)
+    assert first.spin_until_trajectory_time(2.0) >= 2.0
+    assert wait_until(lambda: not executor_reads_odometry(), timeout=10)  # mid-flight: no 50 Hz stream taken
+    result = first.result()
+    assert result is not None and result.result.success, result
+    assert wait_until(executor_reads_odometry, timeout=10)
+    # the drone ended the plan far from waypoint 0: the next mission needs the fresh position to fly back first
+    second = Mission(ros_client)
+    result = second.result()
+    assert result is not None and result.result.success, result
+    log = flight["mission_executor"].output()
+    assert log.count(": flight, ") == 1 and log.count(": approach, ") == 1, log

@@ -99,7 +99,6 @@ class MissionExecutorNode(Node):
         self.create_subscription(TrajectoryMsg, "/trajectory/active", self.on_trajectory, LATCHED, callback_group=latched)
         self.create_subscription(PlanningStatus, "/trajectory/status", self.on_status, LATCHED, callback_group=latched)
         self.create_subscription(FlightPlan, "/flight_plan/active", self.on_plan, LATCHED, callback_group=latched)
-        subscribe_decoded(self, Odometry, "/drone/odom", self.on_odom, STREAM, callback_group=latched)
         self.setpoint_pub = self.create_publisher(MultiDOFJointTrajectory, "/mission/setpoint", STREAM)
         self.flat_pub = self.create_publisher(FlatSetpoint, "/mission/flat_setpoint", STREAM)
         self.period = period
@@ -120,6 +119,8 @@ class MissionExecutorNode(Node):
                                 use_global_arguments=False)
         self.action = ActionServer(self.action_node, ExecuteMission, "/mission/execute", execute_callback=self.execute,
                                    goal_callback=self.on_goal, cancel_callback=self.on_cancel)
+        self.odom_sub = None
+        self._watch_odometry(True)
         self.action_executor = SingleThreadedExecutor(context=self.context)
         self.action_executor.add_node(self.action_node)
         self.action_thread = threading.Thread(target=self._spin_action, name="action", daemon=True)
@@ -187,6 +188,22 @@ class MissionExecutorNode(Node):
         with self.lock:
             self.drone_position = np.array([p.x, p.y, p.z])
             self.drone_heading = float(np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+
+    def _watch_odometry(self, on: bool) -> None:
+        """Take /drone/odom only between missions (on the action node, from its thread only).
+
+        Why: the position and heading matter when a goal starts (the approach leg, interfaces.md §2); during the
+        flight the executor streams the latched trajectory, and the odometry (50 Hz, a DDS delivery each) would be
+        CPU taken from the lockstep graph. Off, the last position is forgotten: the next goal waits (``goal_wait``)
+        for a fresh one.
+        """
+        if on and self.odom_sub is None:
+            self.odom_sub = subscribe_decoded(self.action_node, Odometry, "/drone/odom", self.on_odom, STREAM)
+        elif not on and self.odom_sub is not None:
+            self.action_node.destroy_subscription(self.odom_sub)
+            self.odom_sub = None
+            with self.lock:
+                self.drone_position = None
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -269,8 +286,12 @@ class MissionExecutorNode(Node):
             mission.start(self.now(), self.drone_position, self.drone_heading)
             self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
             self.done = done = Future()
+        self._watch_odometry(False)
         self.get_logger().info(f"mission {plan_id}: {mission.phase}, {traj.duration:.1f} s of trajectory")
-        await done
+        try:
+            await done
+        finally:
+            self._watch_odometry(True)
         with self.lock:
             cancelled = mission.cancelled
             self.mission, self.goal_handle = None, None
@@ -298,8 +319,8 @@ class MissionExecutorNode(Node):
         if ref is None:
             return
         setpoint, flat = setpoint_messages(ref, stamp, plan_id)
+        self.flat_pub.publish(flat)  # first: the simulator's lockstep and the camera controller wait for it
         self.setpoint_pub.publish(setpoint)
-        self.flat_pub.publish(flat)
         self.ticks += 1
         if mission is not None and goal_handle is not None and goal_handle is not _RESERVED:
             if mission.finished and self.done is not None and not self.done.done():
