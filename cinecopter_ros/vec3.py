@@ -5,6 +5,8 @@ which made it the largest single cost of a simulated 10 ms period; this is ~1.5 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -16,5 +18,9 @@ def cross3(a, b) -> np.ndarray:
 
 
 def all_finite(v) -> bool:
-    """Every entry finite (the ndarray method: np.all's Python wrapper costs more than the test)."""
-    return bool(np.isfinite(v).all())
+    """Every entry finite. Small arrays (the per-step vectors and matrices) go through math.isfinite on a list:
+    0.4 µs against 1.2 µs for the ufunc and its reduction, sixteen times per simulated period."""
+    a = v if isinstance(v, np.ndarray) else np.asarray(v, dtype=float)
+    if a.size > 32:
+        return bool(np.isfinite(a).all())
+    return all(map(math.isfinite, a.ravel().tolist()))

@@ -138,9 +138,10 @@ class SimulatorNode(Node):
 
     def _loop(self) -> None:
         wall0, sim0, step = time.monotonic(), self.sim.time, 0
+        self.publish_clock(self.sim.time)
+        self.publish_outputs(self.sim.time, step)
         while self.running and self.context.ok():
             now = self.sim.time
-            self.publish_outputs(now, step)
             idle = self.rtf <= 0 < self.idle_rtf and not self.lockstep.live(now)
             if self.rtf > 0 or idle:
                 # Unbounded but nobody flying: no reason to burn both cores (and every node's /clock callback)
@@ -157,6 +158,10 @@ class SimulatorNode(Node):
                 for topic in self.lockstep.wait(now):
                     self.get_logger().warning(f"{topic}: no message for t = {now:.2f} s within "
                                               f"{self.lockstep.max_wait:.1f} s of wall time: no longer waited for")
+            # The next instant is announced before it is computed: the references for it depend on the time only
+            # (the executor streams a latched trajectory, the camera controller follows its setpoints), so the graph
+            # computes them while the physics integrates this period; the state at that instant follows.
+            self.publish_clock(now + self.period)
             with self.lock:
                 if self.error:
                     self.sim.time += self.period  # frozen physics, the clock and the outputs go on
@@ -170,12 +175,16 @@ class SimulatorNode(Node):
                         self.error = f"simulation diverged at t = {now:.2f} s: {exc}"
                         self.get_logger().error(self.error + " (physics frozen)")
             step += 1
+            self.publish_outputs(self.sim.time, step)
+
+    def publish_clock(self, now: float) -> None:
+        self.clock_pub.publish(Clock(clock=time_msg(now)))
 
     def publish_outputs(self, now: float, step: int) -> None:
-        stamp = time_msg(now)
-        self.clock_pub.publish(Clock(clock=stamp))
+        """The state at ``now`` (every ``output_period``): odometry, gimbal joints, camera pose and zoom."""
         if step % self.output_every:
             return
+        stamp = time_msg(now)
         with self.lock:
             odom = self.sim.odometry()
             cam_pos, cam_q = self.sim.camera_pose()

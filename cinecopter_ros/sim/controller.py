@@ -214,7 +214,7 @@ class FlightController:
         e_v = setpoint.velocity - v
         self.integral += e_p * dt
         lim = g.integral_limit / np.maximum(g.ki, 1e-9)
-        self.integral = np.clip(self.integral, -lim, lim)
+        self.integral = np.minimum(np.maximum(self.integral, -lim), lim)
         drag_ref = np.zeros(3)
         drag_dot = np.zeros(3)
         if g.drag_feedforward:
@@ -263,13 +263,13 @@ class FlightController:
         w2, saturated = self.mix(thrust, tau)
         rotor = np.sqrt(w2)
 
-        ez = float(np.clip(z_cmd @ R[:, 2], -1.0, 1.0))
+        ez = min(1.0, max(-1.0, float(z_cmd @ R[:, 2])))  # scalars: np.clip's dispatch costs 4 µs
         return ControlOutput(
             rotor_speeds=rotor,
             thrust_direction=z_cmd,
             attitude_reference=R_des,
             thrust_direction_error=math.acos(ez),
-            ground_angle=math.acos(float(np.clip(R[2, 2], -1.0, 1.0))),
+            ground_angle=math.acos(min(1.0, max(-1.0, float(R[2, 2])))),
             position_error=float(math.sqrt(e_p @ e_p)),
             saturated=saturated,
         )
