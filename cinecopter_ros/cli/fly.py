@@ -172,6 +172,7 @@ def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) ->
                 and (not critical_only or spec.name in CRITICAL_NODES)]
 
     with client_node("cinecopter_fly") as node:
+        goals = mission.action_client(node)  # discovers the executor's action while the plan is planned
         try:
             response = call_service(node, SubmitFlightPlan, "/flight_plan/submit",
                                     SubmitFlightPlan.Request(plan_text=text, activate=True), timeout=60.0)
@@ -211,7 +212,7 @@ def _fly(text: str, nodes, run_dir: Path, outcome: dict, say, timeout: float) ->
             ok, message, last = mission.start(
                 node, plan_id, True, 30.0, result_timeout=max(10.0, deadline - time.monotonic()),
                 check=lambda: (f"nodes died mid-flight: {', '.join(dead(True))} (see their logs in {run_dir})"
-                               if dead(True) else None))
+                               if dead(True) else None), client=goals)
             if dead():
                 outcome["nodes_died"] = dead()
             outcome["mission_wall_s"] = time.monotonic() - flying_since

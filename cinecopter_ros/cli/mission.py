@@ -26,15 +26,23 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+def action_client(node) -> ActionClient:
+    """The /mission/execute client; made ahead of the goal, it discovers the server meanwhile."""
+    from cinecopter_msgs.action import ExecuteMission
+
+    return ActionClient(node, ExecuteMission, ACTION)
+
+
 def start(node, plan_id: str, wait: bool, timeout: float, on_feedback=None, result_timeout: float | None = None,
-          check=None) -> tuple[bool, str, dict]:
+          check=None, client: ActionClient | None = None) -> tuple[bool, str, dict]:
     """Send a goal; (accepted-and-succeeded, message, last feedback). Raises Unreachable.
 
     ``result_timeout``: wall seconds to wait for the result (None: as long as it takes); ``check``: called while
-    waiting, returns a reason to give up (e.g. a node of the graph died) or None."""
+    waiting, returns a reason to give up (e.g. a node of the graph died) or None; ``client``: from
+    ``action_client(node)``, made earlier (default: made now)."""
     from cinecopter_msgs.action import ExecuteMission
 
-    client = ActionClient(node, ExecuteMission, ACTION)
+    client = client or action_client(node)
     if not client.wait_for_server(timeout_sec=timeout):
         raise Unreachable(f"action {ACTION} is not available (is the mission executor running?)")
     last: dict = {}

@@ -84,6 +84,9 @@ class MissionExecutorNode(Node):
         self.status: dict[str, PlanningStatus] = {}
         self.active_plan_id = ""
         self.plans: dict[str, FlightPlan] = {}
+        self.prepared: dict[str, tuple] = {}  # plan id -> (trajectory msg, plan msg, Trajectory, HeadingProfile)
+        self.preparing = threading.Event()
+        self.preparing.set()
         self.drone_position: np.ndarray | None = None
         self.drone_heading = 0.0
         self.mission: MissionExecutor | None = None
@@ -156,6 +159,7 @@ class MissionExecutorNode(Node):
     def on_trajectory(self, msg: TrajectoryMsg) -> None:
         with self.lock:
             self.trajectories[msg.plan_id] = msg
+        self._prepare(msg.plan_id)
 
     def on_status(self, msg: PlanningStatus) -> None:
         with self.lock:
@@ -165,6 +169,34 @@ class MissionExecutorNode(Node):
         with self.lock:
             self.active_plan_id = msg.plan_id
             self.plans[msg.plan_id] = msg
+        self._prepare(msg.plan_id)
+
+    def _prepare(self, plan_id: str) -> None:
+        """Read the trajectory and build its heading profile as soon as plan and trajectory are both here, so that
+        a goal starts flying at once (the camera yaw reference takes tens of ms) and the stream is not held up."""
+        with self.lock:
+            msg, plan = self.trajectories.get(plan_id), self.plans.get(plan_id)
+        if msg is None or plan is None:
+            return
+        done = threading.Event()
+        with self.lock:
+            self.preparing = done
+        try:
+            traj = trajectory_from_msg(msg)
+            profile = self.heading_profile(plan_id, traj)
+            with self.lock:
+                self.prepared[plan_id] = (msg, plan, traj, profile)
+        except TrajectoryMessageError:
+            pass  # a goal for it says why
+        finally:
+            done.set()
+
+    def _prepared(self, plan_id: str):
+        """(Trajectory, HeadingProfile) of the plan's current trajectory and plan, or None (call with the lock)."""
+        entry = self.prepared.get(plan_id)
+        if entry is not None and entry[0] is self.trajectories.get(plan_id) and entry[1] is self.plans.get(plan_id):
+            return entry[2], entry[3]
+        return None
 
     def heading_profile(self, plan_id: str, traj) -> HeadingProfile:
         """The plan's camera yaw reference before smoothing (thesis (5.1)-(5.10)) along the trajectory; the
@@ -266,23 +298,27 @@ class MissionExecutorNode(Node):
             if not reason or time.monotonic() > deadline or not self.context.ok():
                 break
             await self._wall_sleep(0.1)
+        self.preparing.wait(timeout=2.0)  # a goal right after the trajectory: its preparation is under way
         with self.lock:
             if reason:
                 self.goal_handle = None
                 goal_handle.abort()
                 result.message = reason
                 return result
-            try:
-                traj = trajectory_from_msg(self.trajectories[plan_id])
-            except TrajectoryMessageError as exc:
-                self.goal_handle = None
-                goal_handle.abort()
-                result.message = f"plan {plan_id}: bad trajectory: {exc}"
-                return result
+            prepared = self._prepared(plan_id)
+            if prepared is None:
+                try:
+                    traj = trajectory_from_msg(self.trajectories[plan_id])
+                except TrajectoryMessageError as exc:
+                    self.goal_handle = None
+                    goal_handle.abort()
+                    result.message = f"plan {plan_id}: bad trajectory: {exc}"
+                    return result
+                prepared = traj, self.heading_profile(plan_id, traj)
+            traj, heading = prepared
             msg = self.trajectories[plan_id]
             limits = Limits(msg.max_acceleration or 1.0, msg.max_jerk or 0.3, msg.max_snap or 0.5)
-            mission = MissionExecutor(traj, limits, heading=self.heading_profile(plan_id, traj),
-                                      approach_speed=self.approach_speed)
+            mission = MissionExecutor(traj, limits, heading=heading, approach_speed=self.approach_speed)
             mission.start(self.now(), self.drone_position, self.drone_heading)
             self.mission, self.mission_plan_id, self.goal_handle = mission, plan_id, goal_handle
             self.done = done = Future()
