@@ -80,3 +80,13 @@ def test_a_node_on_batch_has_every_thread_on_it_fast_dds_included(start_node, tm
     policies = thread_policies(node.proc.pid)
     assert len(policies) >= 5
     assert set(policies.values()) == {BATCH}, policies
+
+
+def test_fly_refuses_a_wrong_name_before_starting_anything(tmp_path):
+    env = dict(os.environ, CINECOPTER_SCHEDULING="fifo")
+    out = subprocess.run([PY, "-m", "cinecopter_ros.cli.main", "fly", "config/plans/example1.yaml", "--bag",
+                          str(tmp_path / "f.mcap"), "--run-dir", str(tmp_path / "run")], env=env, capture_output=True,
+                         text=True, timeout=60, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert out.returncode == 2
+    assert "CINECOPTER_SCHEDULING='fifo': expected one of normal, batch" in out.stderr
+    assert not (tmp_path / "f.mcap").exists() and not list((tmp_path / "run").glob("*.pid"))

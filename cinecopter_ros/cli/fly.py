@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from cinecopter_ros.cli.graph import NodeSpec, node_pid, start_node, stop_node
-from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
+from cinecopter_ros.ros.scheduling import SCHEDULING_ENV, apply_scheduling
 from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
                                       EXIT_USAGE, fail)
 
@@ -109,8 +109,12 @@ def run(args) -> int:
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["CINECOPTER_RUN_DIR"] = str(run_dir)
     if args.real_time_factor <= 0:
-        # in lockstep the graph is throughput-bound: no wake-up preemption between its nodes (ros/runner.py)
+        # in lockstep the graph is throughput-bound: no wake-up preemption between its nodes (ros/scheduling.py)
         env.setdefault(SCHEDULING_ENV, "batch")
+    try:
+        apply_scheduling(env.get(SCHEDULING_ENV, ""))  # this process too: it takes the mission's feedback
+    except ValueError as exc:
+        return fail(str(exc), EXIT_USAGE)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     camera = not args.no_camera and _camera_available()
     nodes = _nodes(args, home, drone, wind, run_dir, camera)
