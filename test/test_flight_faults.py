@@ -174,7 +174,7 @@ def test_the_executor_takes_the_odometry_between_missions_only_and_flies_the_nex
         return any(i.node_name == "mission_executor_action"
                    for i in ros_client.node.get_subscriptions_info_by_topic("/drone/odom"))
 
-    assert executor_reads_odometry()
+    assert wait_until(executor_reads_odometry, timeout=10)  # discovery of the whole graph may still be going on
     first = Mission(ros_client)
     assert first.spin_until_trajectory_time(2.0) >= 2.0
     assert wait_until(lambda: not executor_reads_odometry(), timeout=10)  # mid-flight: no 50 Hz stream taken

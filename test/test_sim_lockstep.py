@@ -41,3 +41,15 @@ def test_depth_two_lets_one_more_period_be_in_flight():
     ls = Lockstep(window=0.5, max_wait=0.2, period=0.01, depth=2)
     ls.delivered("a", 0.99)
     assert ls.wait(1.01) == []  # 0.99 >= 1.01 - 2 periods
+
+
+def test_a_node_that_dies_between_its_two_topics_costs_one_wait_not_two():
+    ls = Lockstep(window=0.5, max_wait=0.3, period=0.01)
+    for topic in ("camera", "heading"):
+        ls.delivered(topic, 0.99)
+    ls.delivered("camera", 1.00)  # then the node dies before its heading of 1.00
+    t0 = time.monotonic()
+    assert ls.wait(1.01) == ["heading"]
+    assert ls.wait(1.02) == ["camera"]  # silent as long already: dropped at once
+    assert 0.25 < time.monotonic() - t0 < 0.45
+    assert ls.live(1.02) == []

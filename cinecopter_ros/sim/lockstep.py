@@ -3,9 +3,10 @@
 When the real-time factor is unbounded, the clock advances by one period only after every reference topic that
 published during the last ``window`` seconds of simulation time has delivered its message for the previous period
 (stamp >= now - period: the message computed for the previous step may still be in flight for this one, which
-pipelines the graph instead of serialising every node on every step), waiting at most ``max_wait`` seconds of wall time. A topic that misses the wait is dropped from the
-set (it re-joins with its next message), so a dead node slows the graph by at most one wait, and the failsafes of
-the autopilot take over.
+pipelines the graph instead of serialising every node on every step), waiting at most ``max_wait`` seconds of wall
+time. A topic silent for ``max_wait`` of wall time (since its last message, not since the wait began: a node that
+dies between its two topics' messages must not cost two waits) is dropped from the set (it re-joins with its next
+message), so a dead node slows the graph by at most one wait, and the failsafes of the autopilot take over.
 """
 from __future__ import annotations
 
@@ -20,12 +21,14 @@ class Lockstep:
         self.window, self.max_wait, self.period, self.depth = window, max_wait, period, int(depth)
         self.cond = threading.Condition()
         self.last_stamp: dict[str, float] = {}  # topic -> stamp (sim s) of its newest message
+        self.last_wall: dict[str, float] = {}  # topic -> when it delivered last (monotonic wall s)
         self.dropped: set[str] = set()
         self.waiting_at: float | None = None  # the `now` a wait is blocked on
 
     def delivered(self, topic: str, stamp: float) -> None:
         with self.cond:
             self.last_stamp[topic] = max(stamp, self.last_stamp.get(topic, float("-inf")))
+            self.last_wall[topic] = time.monotonic()
             self.dropped.discard(topic)
             # wake the waiting loop only when this delivery completes its set: one thread hand-off per step
             if self.waiting_at is not None and not self._waiting_for(self.waiting_at):
@@ -43,18 +46,20 @@ class Lockstep:
 
     def wait(self, now: float) -> list[str]:
         """Block until every live topic delivered for ``now``; return the topics dropped by this wait."""
-        deadline = time.monotonic() + self.max_wait
+        dropped: list[str] = []
         with self.cond:
             try:
                 self.waiting_at = now
                 while True:
                     missing = self._waiting_for(now)
-                    remaining = deadline - time.monotonic()
                     if not missing:
-                        return []
-                    if remaining <= 0:
-                        self.dropped.update(missing)
-                        return missing
-                    self.cond.wait(remaining)
+                        return dropped
+                    wall = time.monotonic()
+                    silent = [t for t in missing if wall - self.last_wall.get(t, wall) >= self.max_wait]
+                    if silent:
+                        self.dropped.update(silent)
+                        dropped += silent
+                        continue
+                    self.cond.wait(min(self.last_wall.get(t, wall) for t in missing) + self.max_wait - wall)
             finally:
                 self.waiting_at = None
