@@ -25,6 +25,10 @@ def test_graph_up_status_down_leaves_no_process(tmp_path, ros_domain):
     assert nodes and all(info["alive"] for info in nodes.values()), nodes
     pids = {name: info["pid"] for name, info in nodes.items()}
     try:
+        expected = {"normal": os.SCHED_OTHER, "batch": os.SCHED_BATCH}[os.environ.get("CINECOPTER_SCHEDULING", "batch")]
+        policies = lambda: {name: os.sched_getscheduler(pid) for name, pid in pids.items()}  # noqa: E731
+        # each node puts itself on it once its interpreter is up (before rclpy starts)
+        assert wait_until(lambda: policies() == dict.fromkeys(pids, expected), timeout=30), policies()
         status = json.loads(cinecopter("graph", "status", "--json", env=env).stdout)["nodes"]
         assert {name: info["pid"] for name, info in status.items() if info["alive"]} == pids
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from cinecopter_ros.paths import config_dir, run_dir
+from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
 
 
 @dataclass
@@ -107,7 +108,10 @@ def stop_node(rundir: Path, spec: NodeSpec, timeout: float = 10.0) -> bool:
 
 
 def up(specs: list[NodeSpec], rundir: Path) -> dict[str, int]:
-    return {spec.name: start_node(rundir, spec) for spec in specs}
+    # the default graph runs the simulator in lockstep, as `fly` does: the same scheduling policy (ros/scheduling.py)
+    env = dict(os.environ)
+    env.setdefault(SCHEDULING_ENV, "batch")
+    return {spec.name: start_node(rundir, spec, env=env) for spec in specs}
 
 
 def down(specs: list[NodeSpec], rundir: Path) -> dict[str, bool]:
