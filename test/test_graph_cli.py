@@ -43,10 +43,12 @@ def test_graph_up_status_down_leaves_no_process(tmp_path, ros_domain):
         got = cinecopter("plan", "get", plan_id, env=env)
         assert got.returncode == 0 and got.stdout == (ROOT / "config/plans/example1.yaml").read_text()
         assert cinecopter("plan", "get", "plan-9999", env=env).returncode == 1
-        for _ in range(3):  # discovery of a whole graph can take a few announcement periods
+        wanted = ("/flight_plan/active", "/flight_plan/markers", "/clock", "/drone/odom")
+        for _ in range(5):  # discovery of a whole graph still starting can take a few announcement periods
             topics = json.loads(cinecopter("topic", "list", "--json", env=env).stdout)
-            if "/flight_plan/active" in topics and "/drone/odom" in topics:
+            if all(t in topics for t in wanted):
                 break
+        assert all(t in topics for t in wanted), sorted(topics)
         assert topics["/flight_plan/active"] == ["cinecopter_msgs/msg/FlightPlan"]
         assert topics["/flight_plan/markers"] == ["visualization_msgs/msg/MarkerArray"]
         assert topics["/clock"] == ["rosgraph_msgs/msg/Clock"] and "/drone/odom" in topics  # the simulator runs
