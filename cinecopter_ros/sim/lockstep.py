@@ -55,11 +55,11 @@ class Lockstep:
                     if not missing:
                         return dropped
                     wall = time.monotonic()
-                    silent = [t for t in missing if wall - self.last_wall.get(t, wall) >= self.max_wait]
+                    silent = [t for t in missing if wall - self.last_wall[t] >= self.max_wait]
                     if silent:
                         self.dropped.update(silent)
                         dropped += silent
                         continue
-                    self.cond.wait(min(self.last_wall.get(t, wall) for t in missing) + self.max_wait - wall)
+                    self.cond.wait(min(self.last_wall[t] for t in missing) + self.max_wait - wall)
             finally:
                 self.waiting_at = None

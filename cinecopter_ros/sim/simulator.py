@@ -15,6 +15,7 @@ from cinecopter_ros.attitude_fusion import zyx_angles
 from cinecopter_ros.sim.controller import ControlOutput, FlatSetpoint, FlightController
 from cinecopter_ros.sim.failsafe import HeadingSelector, SetpointGuard
 from cinecopter_ros.sim.gimbal import JOINT_NAMES, Zoom, make_gimbal, rot_z
+from cinecopter_ros.sim.integrator import substeps_for
 from cinecopter_ros.sim.params import QuadrotorParams
 from cinecopter_ros.sim.quadrotor import QuadState, Quadrotor, SimulationDiverged, hover_state_at
 from cinecopter_ros.sim.wind import WindModel
@@ -112,7 +113,7 @@ class Simulator:
     # ------------------------------------------------------------------ time
     def step(self, period: float = 0.01) -> AutopilotOutput:
         out = self.autopilot.update(self.x, self.time, period)
-        n = max(1, math.ceil(period * self.model.min_rate_hz - 1e-9))
+        n = substeps_for(period, self.model.min_rate_hz)  # the substeps Quadrotor.step integrates (one wind each)
         h = period / n
         # wind sampled per substep, so gusts are resolved at the physics rate
         winds = np.array([self.wind(self.time + k * h) for k in range(n)])
