@@ -43,7 +43,7 @@ def main() -> int:
         if failed:
             print(f"{plan:<16} failed: {failed[0]['error']}")
             continue
-        factor = lambda d: d["summary"]["flight_sim_time_s"] / d.get("mission_wall_s", d["wall_time_s"])  # noqa: E731
+        factor = lambda d: d["real_time_factor"]  # noqa: E731
         runs.sort(key=factor)
         d = runs[len(runs) // 2]
         s, wall = d["summary"], d.get("mission_wall_s", d["wall_time_s"])

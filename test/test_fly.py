@@ -37,6 +37,7 @@ def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path, plan):
     assert s["max_trajectory_time_s"] == pytest.approx(s["trajectory_duration_s"], abs=0.02)  # flown to the end
     assert s["mission_sim_time_s"] >= s["trajectory_duration_s"] > 0  # and the bag holds all of it
     assert s["trajectory_duration_s"] - 0.02 <= s["flight_sim_time_s"] <= s["mission_sim_time_s"]
+    assert doc["real_time_factor"] == pytest.approx(s["flight_sim_time_s"] / doc["mission_wall_s"])
     assert s["matched_samples"] > 100
     assert s["max_position_error_m"] < 0.15
     assert s["max_thrust_direction_error_rad"] < 0.25

@@ -140,6 +140,9 @@ def run(args) -> int:
         try:
             from cinecopter_ros.mission.summary import flight_summary
             outcome["summary"] = flight_summary(args.bag)
+            # simulation time of the flight over the wall time of the mission (what the README's benchmark reports)
+            wall = outcome.get("mission_wall_s", outcome["wall_time_s"])
+            outcome["real_time_factor"] = outcome["summary"]["flight_sim_time_s"] / max(wall, 1e-9)
         except Exception as exc:  # the flight happened; a summary problem must not hide it
             outcome["summary_error"] = f"{type(exc).__name__}: {exc}"
     if args.json:
@@ -237,7 +240,7 @@ def _print_summary(outcome: dict) -> None:
     if s:
         wall = outcome.get("mission_wall_s", outcome["wall_time_s"])
         print(f"  trajectory {s['trajectory_duration_s']:.2f} s, flown in {s['flight_sim_time_s']:.2f} s of simulation "
-              f"time ({wall:.1f} s wall: {s['flight_sim_time_s'] / max(wall, 1e-9):.1f}x real time)")
+              f"time ({wall:.1f} s wall: {outcome['real_time_factor']:.1f}x real time)")
         print(f"  max position error {s['max_position_error_m']:.3f} m, max thrust-direction error "
               f"{s['max_thrust_direction_error_rad']:.3f} rad, max ground angle {s['max_ground_angle_deg']:.1f} deg")
     elif "summary_error" in outcome:

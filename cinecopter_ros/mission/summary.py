@@ -88,7 +88,7 @@ def flight_summary(path: str | Path) -> dict:
         # references streamed after it until the recording stopped
         "flight_sim_time_s": (next(t for t in stamps if sp[t][3] >= max_ttime) - t0) * 1e-9,
         "setpoints": len(stamps),
-        "max_trajectory_time_s": float(max(v[3] for v in sp.values())),
+        "max_trajectory_time_s": float(max_ttime),
         "matched_samples": len(matched),
         "max_position_error_m": float(errors.max()) if errors.size else float("nan"),
         "mean_position_error_m": float(errors.mean()) if errors.size else float("nan"),
