@@ -5,7 +5,7 @@ import os
 import subprocess
 import sys
 
-from conftest import wait_until
+from conftest import ROOT, wait_until
 
 PY = sys.executable
 BATCH, OTHER = os.SCHED_BATCH, os.SCHED_OTHER
@@ -86,7 +86,7 @@ def test_fly_refuses_a_wrong_name_before_starting_anything(tmp_path):
     env = dict(os.environ, CINECOPTER_SCHEDULING="fifo")
     out = subprocess.run([PY, "-m", "cinecopter_ros.cli.main", "fly", "config/plans/example1.yaml", "--bag",
                           str(tmp_path / "f.mcap"), "--run-dir", str(tmp_path / "run")], env=env, capture_output=True,
-                         text=True, timeout=60, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+                         text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 2
     assert "CINECOPTER_SCHEDULING='fifo': expected one of normal, batch" in out.stderr
     assert not (tmp_path / "f.mcap").exists() and not list((tmp_path / "run").glob("*.pid"))

@@ -182,21 +182,26 @@ class MissionExecutorNode(Node):
         with self.lock:
             self.preparing = done
         try:
-            traj = trajectory_from_msg(msg)
-            profile = self.heading_profile(plan_id, traj)
+            built = self._flight_inputs(plan_id, msg)
             with self.lock:
-                self.prepared[plan_id] = (msg, plan, traj, profile)
+                self.prepared[plan_id] = (msg, plan, *built)
         except TrajectoryMessageError:
             pass  # a goal for it says why
         finally:
             done.set()
 
+    def _flight_inputs(self, plan_id: str, msg: TrajectoryMsg) -> tuple:
+        """(Trajectory, HeadingProfile) of a trajectory message; raises TrajectoryMessageError."""
+        traj = trajectory_from_msg(msg)
+        return traj, self.heading_profile(plan_id, traj)
+
     def _prepared(self, plan_id: str):
-        """(Trajectory, HeadingProfile) of the plan's current trajectory and plan, or None (call with the lock)."""
+        """(Trajectory, HeadingProfile) of the plan's current trajectory and plan: prepared, else built now (call
+        with the lock; raises TrajectoryMessageError)."""
         entry = self.prepared.get(plan_id)
         if entry is not None and entry[0] is self.trajectories.get(plan_id) and entry[1] is self.plans.get(plan_id):
             return entry[2], entry[3]
-        return None
+        return self._flight_inputs(plan_id, self.trajectories[plan_id])
 
     def heading_profile(self, plan_id: str, traj) -> HeadingProfile:
         """The plan's camera yaw reference before smoothing (thesis (5.1)-(5.10)) along the trajectory; the
@@ -305,17 +310,13 @@ class MissionExecutorNode(Node):
                 goal_handle.abort()
                 result.message = reason
                 return result
-            prepared = self._prepared(plan_id)
-            if prepared is None:
-                try:
-                    traj = trajectory_from_msg(self.trajectories[plan_id])
-                except TrajectoryMessageError as exc:
-                    self.goal_handle = None
-                    goal_handle.abort()
-                    result.message = f"plan {plan_id}: bad trajectory: {exc}"
-                    return result
-                prepared = traj, self.heading_profile(plan_id, traj)
-            traj, heading = prepared
+            try:
+                traj, heading = self._prepared(plan_id)
+            except TrajectoryMessageError as exc:
+                self.goal_handle = None
+                goal_handle.abort()
+                result.message = f"plan {plan_id}: bad trajectory: {exc}"
+                return result
             msg = self.trajectories[plan_id]
             limits = Limits(msg.max_acceleration or 1.0, msg.max_jerk or 0.3, msg.max_snap or 0.5)
             mission = MissionExecutor(traj, limits, heading=heading, approach_speed=self.approach_speed)

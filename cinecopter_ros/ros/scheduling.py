@@ -18,7 +18,7 @@ def apply_scheduling(policy: str | None = None) -> str:
     publisher in the middle of its publication (wake-up preemption), and every 10 ms step fans ~20 messages out over
     two cores, so the nodes mostly preempt each other. SCHED_BATCH keeps the fair share and only drops that
     preemption: a woken node runs when the running one blocks, which is soon (after its callback). Measured on the
-    lockstep graph in interleaved runs: +17 % real-time factor. Latency-bound graphs (real time) keep "normal".
+    lockstep graph in interleaved runs: +16 % real-time factor. Latency-bound graphs (real time) keep "normal".
     """
     name = (policy if policy is not None else os.environ.get(SCHEDULING_ENV, "")).strip()
     if not name:
