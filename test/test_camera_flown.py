@@ -72,10 +72,22 @@ def mission_end(bag) -> float:
     return end
 
 
+_FLOWN: dict = {}
+
+
+def flown(tmp_path_factory, plan, *args: str) -> tuple[int, dict, str, object]:
+    """The flight of ``plan`` with ``args``, flown once for the tests that judge it: (exit code, JSON, stderr, bag)."""
+    key = (str(plan), args)
+    if key not in _FLOWN:
+        bag = tmp_path_factory.mktemp(plan.stem) / "flight.mcap"
+        _FLOWN[key] = (*fly(plan, bag, *args), bag)
+    return _FLOWN[key]
+
+
 @pytest.mark.parametrize("plan", PLANS, ids=lambda p: p.stem)
-def test_flown_camera_rate_norm_never_exceeds_20_deg_s(tmp_path, plan):
-    args = ["--target", f"walker={WALKER}"] if plan.stem == "follow_walker" else []
-    code, doc, err = fly(plan, tmp_path / "flight.mcap", *args)
+def test_flown_camera_rate_norm_never_exceeds_20_deg_s(tmp_path_factory, plan):
+    args = ("--target", f"walker={WALKER}") if plan.stem == "follow_walker" else ()
+    code, doc, err, _ = flown(tmp_path_factory, plan, *args)
     assert code == 0, err[-2000:]
     s = doc["summary"]
     print(f"{plan.stem}: flown camera max rate {s['max_camera_rate_deg_s']:.3f} deg/s, max angular acceleration "
@@ -90,9 +102,10 @@ def test_flown_camera_rate_norm_never_exceeds_20_deg_s(tmp_path, plan):
         assert s["poi_framing_max_deg"] < 1.0
 
 
-def test_following_a_walking_subject_frames_its_true_position(tmp_path):
-    bag = tmp_path / "walker.mcap"
-    code, doc, err = fly(ROOT / "config/plans/follow_walker.yaml", bag, "--target", f"walker={WALKER}")
+def test_following_a_walking_subject_frames_its_true_position(tmp_path_factory):
+    # the flight the rate test above judged (the same arguments): flown once
+    code, doc, err, bag = flown(tmp_path_factory, ROOT / "config/plans/follow_walker.yaml", "--target",
+                                f"walker={WALKER}")
     assert code == 0, err[-2000:]
     s = flown_camera_summary(bag, lock_on_s=LOCK_ON_S)
     print(f"walker in the graph: framing rms {s['poi_framing_rms_deg']:.3f} deg, max {s['poi_framing_max_deg']:.3f} "

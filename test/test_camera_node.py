@@ -123,13 +123,63 @@ def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start
     assert max(h.heading for h in rig.heading.values()) <= math.pi  # wrapped on the topic
 
 
+def test_the_shot_starts_only_once_the_camera_hears_the_references(start_node, ros_client):
+    """The node that films (publisher of /camera/pose) must have subscribed to the references, as this node's
+    discovery sees it, before the shot starts: references it does not hear would leave the camera behind, then jump."""
+    result = parse_and_validate(PLAN)
+    traj = plan_with("bspline", result.prepared).trajectory
+    node = start_node(NODE, "--params-file", PARAMS)
+    rig = Rig(ros_client)
+    rig.connected()
+    ros_client.node.destroy_publisher(rig.pose)  # the rig listens to the references: here another node films
+    film = ros_client.rclpy.create_node("film", context=ros_client.context, start_parameter_services=False)
+    ros_client.executor.add_node(film)
+    try:
+        pose = film.create_publisher(PoseStamped, "/camera/pose", STREAM)
+        rig.plan_pub.publish(plan_to_msg(result, "plan-1", PLAN))
+        rig.traj_pub.publish(trajectory_to_msg(traj, "plan-1"))
+        assert wait_until(lambda: (ros_client.spin_for(0.05), "camera references ready" in node.output())[1], 30)
+        start = CameraController(result.plan, traj, load_profile("bebop2"),
+                                 CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml")).start_orientation()
+        m = PoseStamped()
+        m.header.frame_id = "map"
+        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = map(
+            float, Rotation.from_matrix(start).as_quat())
+        assert wait_until(lambda: (ros_client.spin_for(0.05), pose.get_subscription_count() > 0)[1], 20)
+        for _ in range(5):
+            pose.publish(m)
+            ros_client.spin_for(0.05)
+        # the filming node does not listen: the shot's start is held, and nothing is published meanwhile
+        assert not any(rig.step(k, 0.0, traj=traj, timeout=0.3) for k in range(10))
+        assert not rig.camera and not rig.heading
+        assert "shot start held until the camera's node subscribes to /camera/reference" in node.output()
+        film.create_subscription(CameraReference, "/camera/reference", lambda _: None, STREAM)
+        film.create_subscription(HeadingReference, "/camera/heading_reference", lambda _: None, STREAM)
+        assert wait_until(lambda: rig.step(10, 0.0, traj=traj, timeout=0.3), 20), node.output()
+        assert all(rig.step(k, 0.01 * (k - 10), traj=traj) for k in range(11, 40))
+        q = rig.camera[10].orientation
+        # from the actual camera, on the shot's start
+        angle = (Rotation.from_matrix(start).inv() * Rotation.from_quat([q.x, q.y, q.z, q.w])).magnitude()
+        assert np.degrees(angle) < 0.5
+    finally:
+        ros_client.executor.remove_node(film)
+        film.destroy_node()
+
+
 def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_client):
     node = start_node(NODE, "--params-file", PARAMS)
     rig = Rig(ros_client)
     rig.connected()
+    # at the shot's start nothing is published: the executor holds the trajectory until the references come
+    start = FlatSetpoint(plan_id="unknown", trajectory_time=0.0, heading=0.8)
+    _stamp(start, 100)
+    rig.sp.publish(start)
+    ros_client.spin_for(1.0)
+    assert not rig.heading and not rig.camera
+    assert "shot start held until its camera references" in node.output()
     for k in range(30):
         m_heading = 0.8
-        msg = FlatSetpoint(plan_id="unknown", trajectory_time=k * 0.01, heading=m_heading)
+        msg = FlatSetpoint(plan_id="unknown", trajectory_time=(k + 1) * 0.01, heading=m_heading)
         _stamp(msg, k)
         rig.sp.publish(msg)
         deadline = time.monotonic() + 5

@@ -14,6 +14,8 @@ from conftest import ROOT
 sys.path.insert(0, str(ROOT / "scripts"))
 from chaos_flights import fly_one  # noqa: E402
 
+from cinecopter_ros.mission.summary import read_flight  # noqa: E402
+
 pytestmark = pytest.mark.graph  # node processes over DDS
 
 
@@ -27,6 +29,9 @@ def test_chaos_flight_executor_killed_hovers_and_ends_with_a_clear_result(tmp_pa
     assert r.figures["corridor_excess_m"] <= 0.5 and r.figures["min_altitude_m"] >= 0.5, r.figures
     assert r.figures["rejoined"] is True  # the restarted executor serves /mission/execute again
     assert sum(r.second_client.values()) > 0
+    # the paced simulator counted the periods the dead executor's setpoints missed (0.5 s of sim time until the
+    # stream is no longer live: about 50 for it, as many for each camera topic that answers it)
+    assert read_flight(tmp_path / "flight-0007" / "flight.mcap")["late_periods"] >= 40
 
 
 @pytest.mark.timeout(600)
@@ -40,3 +45,4 @@ def test_chaos_flight_camera_killed_rejoins_without_a_jump(tmp_path):
     assert r.figures["corridor_excess_m"] <= 0.5 and r.figures["min_altitude_m"] >= 0.5, r.figures
     if r.figures["rejoined"] is not None:  # None: the flight ended while the node was still starting
         assert r.figures["camera_jump_deg"] < 1.0, r.figures
+    assert read_flight(tmp_path / "flight-0011" / "flight.mcap")["late_periods"] >= 40  # both camera topics

@@ -53,3 +53,15 @@ def test_a_node_that_dies_between_its_two_topics_costs_one_wait_not_two():
     assert ls.wait(1.02) == ["camera"]  # silent as long already: dropped at once
     assert 0.25 < time.monotonic() - t0 < 0.45
     assert ls.live(1.02) == []
+
+
+def test_behind_names_the_live_topics_whose_previous_period_is_missing_without_waiting():
+    ls = Lockstep(window=0.5, max_wait=5.0, period=0.01)
+    ls.delivered("a", 0.99)
+    ls.delivered("b", 0.98)  # one period late for t = 1.00
+    ls.delivered("c", 0.40)  # silent for longer than the window: not live, not late
+    t0 = time.monotonic()
+    assert ls.behind(1.00) == ["b"]
+    assert time.monotonic() - t0 < 0.1  # a paced simulator counts, it does not wait
+    ls.delivered("b", 0.99)
+    assert ls.behind(1.00) == []

@@ -115,6 +115,7 @@ class FlightOutcome:
     success: bool | None = None
     message: str | None = None
     node_cpu_s: dict | None = None  # per node: user + system CPU time
+    node_cpu_flight_s: dict | None = None  # per node: CPU time from the mission goal to its result (no start-up)
     wall_time_s: float | None = None  # graph start to stop
     summary: dict | None = None  # mission/summary.flight_summary of the bag
     real_time_factor: float | None = None  # simulation time of the flight over mission_wall_s
@@ -340,6 +341,8 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
         autopilot = _AutopilotWatch(node)
         flying_since = time.monotonic()
         flying_pids.update({spec.name: node_pid(run_dir, spec) for spec, _ in nodes if spec.name in CRITICAL_NODES})
+        pids = {spec.name: node_pid(run_dir, spec) for spec, _ in nodes}
+        cpu_before = {name: _cpu_seconds(pid) for name, pid in pids.items()}
         try:
             ok, message, last = mission.start(
                 node, plan_id, True, 30.0, result_timeout=max(10.0, deadline - time.monotonic()),
@@ -348,6 +351,9 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
             if dead():
                 outcome.nodes_died = dead()
             outcome.mission_wall_s = time.monotonic() - flying_since
+            cpu_after = {name: _cpu_seconds(pid) for name, pid in pids.items()}
+            outcome.node_cpu_flight_s = {name: cpu_after[name] - before for name, before in cpu_before.items()
+                                         if before is not None and cpu_after[name] is not None}
         except Unreachable as exc:
             return outcome.failed(str(exc), EXIT_UNREACHABLE)
         outcome.success, outcome.message = ok, message

@@ -23,7 +23,7 @@ TOPICS = ("/mission/flat_setpoint", "/drone/odom", "/drone/ground_truth", "/diag
 def read_flight(path: str | Path) -> dict:
     """Arrays of the topics a summary needs: setpoints, odometry (estimate and ground truth: stamp ns, position,
     orientation x, y, z, w), autopilot diagnostics, trajectory duration."""
-    setpoints, odom, truth, tde, durations = {}, [], [], [], []
+    setpoints, odom, truth, tde, durations, late = {}, [], [], [], [], 0
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _, channel, _, msg in reader.iter_decoded_messages(topics=list(TOPICS)):
@@ -38,11 +38,14 @@ def read_flight(path: str | Path) -> dict:
                     for kv in status.values:
                         if kv.key == "thrust_direction_error":
                             tde.append(float(kv.value))
+                        elif kv.key == "late_periods":
+                            late = max(late, int(kv.value))
             elif channel.topic == "/trajectory/active":
                 durations.append(msg.duration)
     return {"setpoints": setpoints, "odom": np.array(odom, dtype=float).reshape(-1, 8),
             "ground_truth": np.array(truth, dtype=float).reshape(-1, 8),
-            "thrust_direction_error": np.array(tde), "trajectory_duration": durations[-1] if durations else 0.0}
+            "thrust_direction_error": np.array(tde), "trajectory_duration": durations[-1] if durations else 0.0,
+            "late_periods": late}
 
 
 def ground_angles(quaternions_xyzw: np.ndarray) -> np.ndarray:
@@ -122,6 +125,8 @@ def flight_summary(path: str | Path) -> dict:
         **_stats(control, "control_error"),
         "max_ground_angle_deg": float(np.degrees(alpha.max())),
         "max_thrust_direction_error_rad": float(tde.max()) if tde.size else float("nan"),
+        # paced simulation (real time): steps the simulator took before a reference of the previous period came
+        "late_periods": int(data["late_periods"]),
     })
 
 

@@ -195,14 +195,20 @@ class CameraControllerNode(Node):
         msg.header.stamp = to_time_msg(msg.header.stamp)  # published again as the references' stamp
         controller = self._controller_for(msg.plan_id, msg.heading, msg.trajectory_time) if msg.plan_id else None
         self.last_ttime = msg.trajectory_time
-        if controller is not None and self.started_key != self.controller_key and self.camera_pose is None \
+        if msg.plan_id and (controller is None or self.started_key != self.controller_key) \
                 and math.isfinite(msg.trajectory_time) and msg.trajectory_time <= 1e-6:
-            # the shot's start, the actual camera not known yet (/camera/pose not matched: a loaded machine): the
-            # pre-roll must start from it, so hold until it is; the executor holds the start meanwhile (its
-            # pre-roll waits for the camera on the shot's start)
-            self._report(f"no-pose:{msg.plan_id}", f"plan {msg.plan_id}: shot start held until the first /camera/pose "
-                         "(the pre-roll starts from the actual camera)")
-            controller = None
+            # The shot's start: the references must be built (plan and trajectory here), the pre-roll must start
+            # from the actual camera, and the node that films must hear the references (discovery is per process:
+            # that fly sees its subscription does not mean that this publisher matched it). Until then nothing is
+            # published: the executor takes this mission's first reference as "the camera controller runs the
+            # shot" and holds the trajectory at its start until it comes (a hold reference would let it start under
+            # a camera that jumps once the references flow).
+            why = ("its camera references" if controller is None else
+                   "the first /camera/pose" if self.camera_pose is None else self._camera_deaf())
+            if why:
+                self._report(f"start:{msg.plan_id}:{why}", f"plan {msg.plan_id}: shot start held until {why} "
+                             "(the pre-roll starts from the actual camera)")
+                return
         if controller is not None and math.isfinite(msg.trajectory_time):
             if self.started_key != self.controller_key:
                 self.started_key = self.controller_key
@@ -239,6 +245,17 @@ class CameraControllerNode(Node):
             self.hold_heading = h if math.isfinite(h) else 0.0
             self.hold_orientation = None if self.camera_pose is None else xyzw_from_matrix(self.camera_pose[1])
         self.publish_hold(msg.header.stamp, self.hold_heading, self.hold_orientation)
+
+    def _camera_deaf(self) -> str:
+        """What keeps the camera from hearing the references, '' when nothing does: the node that films (the
+        publisher of /camera/pose) must subscribe to both, and each publisher must have matched every
+        subscription this process discovered."""
+        films = {(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic("/camera/pose")}
+        for pub, topic in ((self.camera_pub, "/camera/reference"), (self.heading_pub, "/camera/heading_reference")):
+            subs = self.get_subscriptions_info_by_topic(topic)
+            if not films & {(i.node_namespace, i.node_name) for i in subs} or pub.get_subscription_count() < len(subs):
+                return f"the camera's node subscribes to {topic}"
+        return ""
 
     # -- outputs ------------------------------------------------------------------------------------------------
     def publish(self, stamp, cmd) -> None:

@@ -127,6 +127,7 @@ class SimulatorNode(Node):
         self.error = ""
         self.last_rejection = ""  # the newest reference the autopilot refused (NaN, jump), for /diagnostics
         self.worst = {"position_error": 0.0, "thrust_direction_error": 0.0, "ground_angle": 0.0}
+        self.late_periods: dict[str, int] = {}  # paced: steps taken before a live topic's previous period arrived
 
         group = ReentrantCallbackGroup()
         subscribe_decoded(self, FlatSetpoint, "/mission/flat_setpoint", self.on_flat, STREAM, callback_group=group)
@@ -216,6 +217,9 @@ class SimulatorNode(Node):
                 delay = wall0 + (now + self.period - sim0) / rtf - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+                if not idle:
+                    for topic in self.lockstep.behind(now):  # paced: the 100 Hz deadline missed, counted
+                        self.late_periods[topic] = self.late_periods.get(topic, 0) + 1
             else:
                 self._was_idle = False
                 for topic in self.lockstep.wait(now):
@@ -289,6 +293,8 @@ class SimulatorNode(Node):
                       "fix_age": f"{out.fix_age:.3f}"}
             values.update({f"max_{k}": f"{v:.6f}" for k, v in self.worst.items()})
             values["last_rejected_reference"] = self.last_rejection
+            values["late_periods"] = str(sum(self.late_periods.values()))
+            values.update({f"late_periods:{t}": str(n) for t, n in sorted(self.late_periods.items())})
             status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = stamp

@@ -74,6 +74,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, executo
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # a node that cannot start says why, and exits non-zero
+        if not rclpy.ok():  # stopped under a callback's feet (SIGTERM mid-publish): the end, not a failure
+            return code
         traceback.print_exc()
         print(f"fatal: {type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1

@@ -44,6 +44,11 @@ class Lockstep:
             return [topic for topic, stamp in self.last_stamp.items()
                     if topic not in self.dropped and stamp >= now - self.window]
 
+    def behind(self, now: float) -> list[str]:
+        """Live topics whose message for ``now`` has not arrived (paced, the step goes on without it: a late period)."""
+        with self.cond:
+            return self._waiting_for(now)
+
     def wait(self, now: float) -> list[str]:
         """Block until every live topic delivered for ``now``; return the topics dropped by this wait."""
         dropped: list[str] = []
