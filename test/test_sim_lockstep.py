@@ -1,5 +1,7 @@
 """sim/lockstep.py: the clock waits for every live reference topic's previous period, and drops a silent one."""
 import threading
+
+import pytest
 import time
 
 from cinecopter_ros.sim.lockstep import Lockstep
@@ -65,3 +67,45 @@ def test_behind_names_the_live_topics_whose_previous_period_is_missing_without_w
     assert time.monotonic() - t0 < 0.1  # a paced simulator counts, it does not wait
     ls.delivered("b", 0.99)
     assert ls.behind(1.00) == []
+
+
+class _Wall:
+    """A wall clock the test moves: sleep advances it (the schedule's arithmetic, no real waiting)."""
+
+    def __init__(self):
+        self.t, self.sleeps = 100.0, []
+
+    def __call__(self):
+        return self.t
+
+    def sleep(self, s):
+        self.sleeps.append(s)
+        self.t += s
+
+
+def test_paced_steps_follow_the_wall_schedule_and_count_late_periods():
+    from cinecopter_ros.sim.pacing import Pacing
+
+    wall, ls = _Wall(), Lockstep(window=0.5, max_wait=1.0, period=0.01)
+    pacing = Pacing(2.0, 1.0, 0.01, ls, wall=wall, sleep=wall.sleep)
+    ls.delivered("/mission/flat_setpoint", 0.99)
+    assert pacing.before_step(1.00) == [] and wall.sleeps[-1] == pytest.approx(0.005)  # 10 ms of sim at 2x
+    assert pacing.late_periods == {}
+    assert pacing.before_step(1.01) == [] and wall.sleeps[-1] == pytest.approx(0.005)
+    assert pacing.late_periods == {"/mission/flat_setpoint": 1}  # its 1.00 message never came: late, not waited for
+    wall.t += 1.0  # the machine stalled: the steps after it run at once until the schedule is met (no period skipped)
+    n = len(wall.sleeps)
+    pacing.before_step(1.02)
+    assert len(wall.sleeps) == n
+
+
+def test_lockstep_waits_while_a_reference_stream_is_live_and_paces_at_the_idle_factor_otherwise():
+    from cinecopter_ros.sim.pacing import Pacing
+
+    wall, ls = _Wall(), Lockstep(window=0.5, max_wait=1.0, period=0.01)
+    pacing = Pacing(0.0, 1.0, 0.01, ls, wall=wall, sleep=wall.sleep)
+    assert pacing.before_step(1.00) == [] and wall.sleeps == [pytest.approx(0.01)]  # idle: hovering at real time
+    ls.delivered("/mission/flat_setpoint", 1.00)
+    ls.delivered("/mission/flat_setpoint", 1.01)
+    assert pacing.before_step(1.02) == [] and len(wall.sleeps) == 1  # in lockstep: no sleep, the stream is there
+    assert pacing.late_periods == {}

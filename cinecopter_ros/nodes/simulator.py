@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import sys
 import threading
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -39,6 +38,7 @@ from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.sim.controller import FlatSetpoint as CoreSetpoint
 from cinecopter_ros.sim.lockstep import Lockstep
+from cinecopter_ros.sim.pacing import Pacing
 from cinecopter_ros.sim.mismatch import Mismatch
 from cinecopter_ros.sim.sensing import sensor_spec
 from cinecopter_ros.sim.turbulence import DrydenTurbulence
@@ -123,11 +123,11 @@ class SimulatorNode(Node):
                                        camera=camera, zoom=zoom)
         depth = int(self.declare_parameter("lockstep_depth", 1).value)
         self.lockstep = Lockstep(window, max_wait, self.period, depth)
+        self.pacing = Pacing(self.rtf, self.idle_rtf, self.period, self.lockstep)
         self.lock = threading.Lock()
         self.error = ""
         self.last_rejection = ""  # the newest reference the autopilot refused (NaN, jump), for /diagnostics
         self.worst = {"position_error": 0.0, "thrust_direction_error": 0.0, "ground_angle": 0.0}
-        self.late_periods: dict[str, int] = {}  # paced: steps taken before a live topic's previous period arrived
 
         group = ReentrantCallbackGroup()
         subscribe_decoded(self, FlatSetpoint, "/mission/flat_setpoint", self.on_flat, STREAM, callback_group=group)
@@ -201,30 +201,14 @@ class SimulatorNode(Node):
                 raise
 
     def _loop(self) -> None:
-        wall0, sim0, step = time.monotonic(), self.sim.time, 0
+        step = 0
         self.publish_clock(self.sim.time)
         self.publish_outputs(self.sim.time, step)
         while self.running and self.context.ok():
             now = self.sim.time
-            idle = self.rtf <= 0 < self.idle_rtf and not self.lockstep.live(now)
-            if self.rtf > 0 or idle:
-                # Unbounded but nobody flying: no reason to burn both cores (and every node's /clock callback)
-                # on simulated hovering; pace at the idle factor until a reference stream joins the lockstep.
-                rtf = self.rtf if self.rtf > 0 else self.idle_rtf
-                if idle != getattr(self, "_was_idle", None):
-                    wall0, sim0 = time.monotonic(), now
-                    self._was_idle = idle
-                delay = wall0 + (now + self.period - sim0) / rtf - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                if not idle:
-                    for topic in self.lockstep.behind(now):  # paced: the 100 Hz deadline missed, counted
-                        self.late_periods[topic] = self.late_periods.get(topic, 0) + 1
-            else:
-                self._was_idle = False
-                for topic in self.lockstep.wait(now):
-                    self.get_logger().warning(f"{topic}: no message for t = {now:.2f} s within "
-                                              f"{self.lockstep.max_wait:.1f} s of wall time: no longer waited for")
+            for topic in self.pacing.before_step(now):
+                self.get_logger().warning(f"{topic}: no message for t = {now:.2f} s within "
+                                          f"{self.lockstep.max_wait:.1f} s of wall time: no longer waited for")
             # The next instant is announced before it is computed: the references for it depend on the time only
             # (the executor streams a latched trajectory, the camera controller follows its setpoints), so the graph
             # computes them while the physics integrates this period; the state at that instant follows.
@@ -293,8 +277,9 @@ class SimulatorNode(Node):
                       "fix_age": f"{out.fix_age:.3f}"}
             values.update({f"max_{k}": f"{v:.6f}" for k, v in self.worst.items()})
             values["last_rejected_reference"] = self.last_rejection
-            values["late_periods"] = str(sum(self.late_periods.values()))
-            values.update({f"late_periods:{t}": str(n) for t, n in sorted(self.late_periods.items())})
+            late = self.pacing.late_periods
+            values["late_periods"] = str(sum(late.values()))
+            values.update({f"late_periods:{t}": str(n) for t, n in sorted(late.items())})
             status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = stamp
