@@ -188,6 +188,22 @@ def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_cli
         assert k in rig.heading, node.output()
     headings = {round(h.heading, 12) for h in rig.heading.values()}
     assert headings == {0.8}  # held at the setpoint heading, no motion
+    # the camera that films unknown (no /camera/pose yet: a node restarted mid-flight): no camera reference, so the
+    # gimbal keeps its last one instead of being sent level; once known, the camera is held where it films
+    assert not rig.camera
+    pitched = Rotation.from_euler("ZYX", [0.8, 0.4, 0.0]).as_matrix()
+    rig.camera_at(pitched)
+    for k in range(30, 40):
+        msg = FlatSetpoint(plan_id="unknown", trajectory_time=(k + 1) * 0.01, heading=0.8)
+        _stamp(msg, k)
+        rig.sp.publish(msg)
+        deadline = time.monotonic() + 5
+        while k not in rig.camera and time.monotonic() < deadline:
+            ros_client.executor.spin_once(timeout_sec=0.01)
+        assert k in rig.camera, node.output()
+        q = rig.camera[k].orientation
+        angle = (Rotation.from_matrix(pitched).inv() * Rotation.from_quat([q.x, q.y, q.z, q.w])).magnitude()
+        assert np.degrees(angle) < 1e-6
     assert all(h.yaw_rate == 0.0 and h.feedforward == 0.0 for h in rig.heading.values())
     assert "no flight plan" in node.output()  # the condition is reported
     assert node.alive()

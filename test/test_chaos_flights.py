@@ -19,6 +19,13 @@ from cinecopter_ros.mission.summary import read_flight  # noqa: E402
 pytestmark = pytest.mark.graph  # node processes over DDS
 
 
+def late_after(bag, t: float, within: float = 1.0) -> int:
+    """Late periods the paced simulator counted (its /diagnostics) in the ``within`` s of sim time after ``t``."""
+    late = read_flight(bag)["late_periods"]
+    stamps = late[:, 0] * 1e-9
+    return int(late[stamps <= t + within, 1].max(initial=0) - late[stamps <= t, 1].max(initial=0))
+
+
 @pytest.mark.timeout(600)
 def test_chaos_flight_executor_killed_hovers_and_ends_with_a_clear_result(tmp_path):
     r = fly_one(7, tmp_path, real_time_factor=2.0, node="mission_executor", plan="example1")
@@ -31,7 +38,7 @@ def test_chaos_flight_executor_killed_hovers_and_ends_with_a_clear_result(tmp_pa
     assert sum(r.second_client.values()) > 0
     # the paced simulator counted the periods the dead executor's setpoints missed (0.5 s of sim time until the
     # stream is no longer live: about 50 for it, as many for each camera topic that answers it)
-    assert read_flight(tmp_path / "flight-0007" / "flight.mcap")["late_periods"] >= 40
+    assert late_after(tmp_path / "flight-0007" / "flight.mcap", r.kill.killed_sim_s) >= 40
 
 
 @pytest.mark.timeout(600)
@@ -45,4 +52,4 @@ def test_chaos_flight_camera_killed_rejoins_without_a_jump(tmp_path):
     assert r.figures["corridor_excess_m"] <= 0.5 and r.figures["min_altitude_m"] >= 0.5, r.figures
     if r.figures["rejoined"] is not None:  # None: the flight ended while the node was still starting
         assert r.figures["camera_jump_deg"] < 1.0, r.figures
-    assert read_flight(tmp_path / "flight-0011" / "flight.mcap")["late_periods"] >= 40  # both camera topics
+    assert late_after(tmp_path / "flight-0011" / "flight.mcap", r.kill.killed_sim_s) >= 40  # both camera topics

@@ -23,7 +23,7 @@ TOPICS = ("/mission/flat_setpoint", "/drone/odom", "/drone/ground_truth", "/diag
 def read_flight(path: str | Path) -> dict:
     """Arrays of the topics a summary needs: setpoints, odometry (estimate and ground truth: stamp ns, position,
     orientation x, y, z, w), autopilot diagnostics, trajectory duration."""
-    setpoints, odom, truth, tde, durations, late = {}, [], [], [], [], 0
+    setpoints, odom, truth, tde, durations, late = {}, [], [], [], [], []
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _, channel, _, msg in reader.iter_decoded_messages(topics=list(TOPICS)):
@@ -39,13 +39,13 @@ def read_flight(path: str | Path) -> dict:
                         if kv.key == "thrust_direction_error":
                             tde.append(float(kv.value))
                         elif kv.key == "late_periods":
-                            late = max(late, int(kv.value))
+                            late.append((stamp_nanoseconds(msg.header.stamp), int(kv.value)))
             elif channel.topic == "/trajectory/active":
                 durations.append(msg.duration)
     return {"setpoints": setpoints, "odom": np.array(odom, dtype=float).reshape(-1, 8),
             "ground_truth": np.array(truth, dtype=float).reshape(-1, 8),
             "thrust_direction_error": np.array(tde), "trajectory_duration": durations[-1] if durations else 0.0,
-            "late_periods": late}
+            "late_periods": np.array(late, dtype=np.int64).reshape(-1, 2)}
 
 
 def ground_angles(quaternions_xyzw: np.ndarray) -> np.ndarray:
@@ -108,12 +108,15 @@ def flight_summary(path: str | Path) -> dict:
     estimate = estimate_errors(in_mission(odom), in_mission(truth))
     alpha = ground_angles(inside[:, 4:8]) if inside.size else np.zeros(1)
     tde = data["thrust_direction_error"]
+    flight_end = next(t for t in stamps if sp[t][3] >= max_ttime)
+    late = data["late_periods"]
+    late = late[late[:, 0] <= flight_end]  # not the teardown: streams stopped one by one after the flight
     return _with_flown_camera(path, {
         "trajectory_duration_s": float(data["trajectory_duration"]),
         "mission_sim_time_s": (t1 - t0) * 1e-9,
         # first reference to the first one at the end of the trajectory: the flight itself, without the hold
         # references streamed after it until the recording stopped
-        "flight_sim_time_s": (next(t for t in stamps if sp[t][3] >= max_ttime) - t0) * 1e-9,
+        "flight_sim_time_s": (flight_end - t0) * 1e-9,
         "setpoints": len(stamps),
         "max_trajectory_time_s": float(max_ttime),
         "tracked": "ground_truth" if truth.size else "odom",
@@ -125,8 +128,8 @@ def flight_summary(path: str | Path) -> dict:
         **_stats(control, "control_error"),
         "max_ground_angle_deg": float(np.degrees(alpha.max())),
         "max_thrust_direction_error_rad": float(tde.max()) if tde.size else float("nan"),
-        # paced simulation (real time): steps the simulator took before a reference of the previous period came
-        "late_periods": int(data["late_periods"]),
+        # paced simulation (real time): steps the simulator took before a reference of the previous period came, until the flight's end
+        "late_periods": int(late[:, 1].max()) if late.size else 0,
     })
 
 

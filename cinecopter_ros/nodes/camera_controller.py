@@ -34,7 +34,7 @@ from cinecopter_ros.ros.stamps import stamp_seconds, to_time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.trajectory_msgs import TrajectoryMessageError, update_from_msg
-from cinecopter_ros.quaternion import matrix_from_xyzw, xyzw_from_matrix, xyzw_from_yaw
+from cinecopter_ros.quaternion import matrix_from_xyzw, xyzw_from_matrix
 
 
 
@@ -236,14 +236,16 @@ class CameraControllerNode(Node):
             if controller.output_limited:
                 self._report(f"limited:{msg.plan_id}", f"plan {msg.plan_id}: camera output clamped to the rate "
                              f"limit (a jump of the references at t = {msg.trajectory_time:.2f} s)")
-            self.hold_heading = None
+            self.hold_heading = self.hold_orientation = None
             return
         # no references: keep the camera still where it films (heading held, the flown orientation, last zoom);
-        # a level camera instead would snap a pitched start_camera to the horizon in one period
+        # a level camera instead would snap a pitched camera to the horizon in one period. Until the camera that
+        # films is known (a node restarted mid-flight), no camera reference at all: the gimbal keeps its last one.
         if self.hold_heading is None:
             h = self.last_heading if self.last_heading is not None else msg.heading
             self.hold_heading = h if math.isfinite(h) else 0.0
-            self.hold_orientation = None if self.camera_pose is None else xyzw_from_matrix(self.camera_pose[1])
+        if self.hold_orientation is None and self.camera_pose is not None:
+            self.hold_orientation = xyzw_from_matrix(self.camera_pose[1])
         self.publish_hold(msg.header.stamp, self.hold_heading, self.hold_orientation)
 
     def _camera_deaf(self) -> str:
@@ -307,13 +309,14 @@ class CameraControllerNode(Node):
                     self.get_logger().warning(f"{st.name}: {st.message}", throttle_duration_sec=1.0)
 
     def publish_hold(self, stamp, heading: float, orientation_xyzw=None) -> None:
+        """The heading held and, once the camera is known (``orientation_xyzw``), its orientation held."""
         h = HeadingReference(heading=wrap_angle(heading), yaw_rate=0.0, yaw_acceleration=0.0, feedforward=0.0)
         h.header.stamp, h.header.frame_id = stamp, "map"
-        c = CameraReference(zoom=float(self.last_zoom), zoom_rate=0.0)
-        c.header.stamp, c.header.frame_id = stamp, "map"
-        q = xyzw_from_yaw(heading) if orientation_xyzw is None else orientation_xyzw
-        c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w = map(float, q)
-        self.camera_pub.publish(c)  # first: the fusion node fuses when the heading of this stamp arrives
+        if orientation_xyzw is not None:
+            c = CameraReference(zoom=float(self.last_zoom), zoom_rate=0.0)
+            c.header.stamp, c.header.frame_id = stamp, "map"
+            c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w = map(float, orientation_xyzw)
+            self.camera_pub.publish(c)  # first: the fusion node fuses when the heading of this stamp arrives
         self.heading_pub.publish(h)
 
 
