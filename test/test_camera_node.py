@@ -177,15 +177,17 @@ def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_cli
     ros_client.spin_for(1.0)
     assert not rig.heading and not rig.camera
     assert "shot start held until its camera references" in node.output()
-    for k in range(30):
-        m_heading = 0.8
-        msg = FlatSetpoint(plan_id="unknown", trajectory_time=(k + 1) * 0.01, heading=m_heading)
+    def hold_step(k, answers):
+        msg = FlatSetpoint(plan_id="unknown", trajectory_time=(k + 1) * 0.01, heading=0.8)
         _stamp(msg, k)
         rig.sp.publish(msg)
         deadline = time.monotonic() + 5
-        while k not in rig.heading and time.monotonic() < deadline:
+        while k not in answers and time.monotonic() < deadline:
             ros_client.executor.spin_once(timeout_sec=0.01)
-        assert k in rig.heading, node.output()
+        assert k in answers, node.output()
+
+    for k in range(30):
+        hold_step(k, rig.heading)
     headings = {round(h.heading, 12) for h in rig.heading.values()}
     assert headings == {0.8}  # held at the setpoint heading, no motion
     # the camera that films unknown (no /camera/pose yet: a node restarted mid-flight): no camera reference, so the
@@ -194,13 +196,7 @@ def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_cli
     pitched = Rotation.from_euler("ZYX", [0.8, 0.4, 0.0]).as_matrix()
     rig.camera_at(pitched)
     for k in range(30, 40):
-        msg = FlatSetpoint(plan_id="unknown", trajectory_time=(k + 1) * 0.01, heading=0.8)
-        _stamp(msg, k)
-        rig.sp.publish(msg)
-        deadline = time.monotonic() + 5
-        while k not in rig.camera and time.monotonic() < deadline:
-            ros_client.executor.spin_once(timeout_sec=0.01)
-        assert k in rig.camera, node.output()
+        hold_step(k, rig.camera)
         q = rig.camera[k].orientation
         angle = (Rotation.from_matrix(pitched).inv() * Rotation.from_quat([q.x, q.y, q.z, q.w])).magnitude()
         assert np.degrees(angle) < 1e-6
