@@ -10,7 +10,8 @@ from cinecopter_ros.viz.foxglove_layout import LAYOUT_FILE, layout_json
 
 # interfaces.md §2: the topics the layout may read
 GRAPH_TOPICS = {"/flight_plan/markers", "/trajectory/path", "/trajectory/active", "/mission/flat_setpoint",
-                "/drone/odom", "/camera/pose", "/camera/zoom", "/camera/reference", "/tf", "/tf_static"}
+                "/drone/odom", "/camera/pose", "/camera/zoom", "/camera/reference", "/tf", "/tf_static",
+                "/targets/walker/pose"}  # the example subject's (§2.2: /targets/NAME/pose)
 
 
 def _panels(node):
@@ -38,7 +39,7 @@ def test_layout_reads_only_graph_topics_and_has_the_panels():
     assert kinds.count("ThreeDee") == 1 and kinds.count("Plot") == 4, kinds
     scene = next(p for p in panels if p["panelType"] == "ThreeDee")["config"]
     assert scene["fixedFrame"] == "map"
-    assert {"/flight_plan/markers", "/trajectory/path", "/camera/pose"} <= set(scene["topics"])
+    assert {"/flight_plan/markers", "/trajectory/path", "/camera/pose", "/targets/walker/pose"} <= set(scene["topics"])
     for topic in scene["topics"]:
         assert topic in GRAPH_TOPICS | outputs, topic
     plotted = {p_["value"].split(".")[0] for p in panels if p["panelType"] == "Plot" for p_ in p["config"]["paths"]}

@@ -1,6 +1,6 @@
 """`cinecopter view --live`: the committed example-1 bag replayed onto a private graph (`bag play`, real DDS) is
 streamed by the live view into an .rrd (a file sink, no GUI) holding the same scene as the bag's view: the plan,
-the drone and camera poses, the pinhole whose focal length follows the zoom, the time series."""
+the drone and camera poses, the pinhole whose focal length follows the zoom, the time series, a moving subject."""
 from __future__ import annotations
 
 import json
@@ -26,14 +26,19 @@ def test_live_view_streams_the_replayed_flight(tmp_path, ros_domain):
 
     from cinecopter_ros.viz import lens
 
+    from test_view_through_lens import _with_subject
+
     out = tmp_path / "live.rrd"
+    # the committed flight plus a subject (/targets/walker/pose): the live view finds the subject's topic itself
+    played = tmp_path / "with_subject.mcap"
+    finite = _with_subject(BAG, played)
     env = dict(os.environ)
     view = subprocess.Popen([sys.executable, "-m", "cinecopter_ros.cli.main", "view", "--live", "-o", str(out),
                              "--duration", "60", "--json"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(3.0)  # the viewer's subscriptions exist; the player waits for them too
-        play = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "bag", "play", str(BAG),
+        play = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "bag", "play", str(played),
                                "--wait-for-subscribers", "10"], cwd=ROOT, env=env, capture_output=True, text=True,
                               timeout=120)
         assert play.returncode == 0, play.stderr
@@ -76,6 +81,10 @@ def test_live_view_streams_the_replayed_flight(tmp_path, ros_domain):
     # every focal length is z·f₀ for a zoom of the bag, and the zoom-in of the vertigo leg is there
     assert np.all(np.min(np.abs(fx[:, None] / f0 - np.append(zooms, 1.0)[None, :]), axis=1) < 1e-5)
     assert fx.max() / f0 > 1.4
+    # the subject, drawn at each finite pose received (every 5th pose of the bag is NaN: not drawn)
+    poses = len(bag["/camera/pose"])
+    assert 0.9 * poses <= counts.get("/targets/walker/pose", 0) <= poses
+    assert 0.85 * finite <= len(rrd["/world/subjects/walker"]["time"]) <= finite
 
 
 def test_view_needs_a_bag_or_live_not_both(capsys):

@@ -73,3 +73,66 @@ def test_frames_of_a_flight_without_camera_are_empty(flight):
     from cinecopter_ros.viz.flight_data import TimeSeries
     bare = replace(flight, camera_pose=TimeSeries(np.zeros(0), {"pos": np.zeros((0, 3)), "quat": np.zeros((0, 4))}))
     assert frames(bare, 80.0) == []
+
+
+def _with_subject(src: Path, dst: Path, ahead_m: float = 10.0) -> int:
+    """``src`` plus /targets/walker/pose: a subject 10 m along the optical axis of each camera pose (stamped as
+    it), every 5th pose NaN as a tracker may send; returns the number of finite poses."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import serialize_message
+
+    from cinecopter_ros.bag.info import read_info
+    from cinecopter_ros.bag.writer import BagWriter
+
+    info = {t.name: t for t in read_info(src).topics}
+    w = BagWriter(dst)
+    channels, finite, poses = {}, 0, 0
+    subject = w.add_topic("/targets/walker/pose", "geometry_msgs/msg/PoseStamped")
+    with open(src, "rb") as f:
+        for schema, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                log_time_order=True):
+            if channel.topic not in channels:
+                t = info[channel.topic]
+                channels[channel.topic] = w.add_topic(channel.topic, t.type, offered_qos_profiles=t.offered_qos_profiles,
+                                                      definition=schema.data.decode())
+            w.write(channels[channel.topic], message.data, message.log_time)
+            if channel.topic == "/camera/pose":
+                q, p = msg.pose.orientation, msg.pose.position
+                at = np.array([p.x, p.y, p.z]) + ahead_m * Rotation.from_quat([q.x, q.y, q.z, q.w]).apply([1, 0, 0])
+                poses += 1
+                if poses % 5 == 0:
+                    at = np.array([np.nan, at[1], at[2]])
+                else:
+                    finite += 1
+                m = PoseStamped()
+                m.header.stamp.sec, m.header.stamp.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+                m.header.frame_id = "map"
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = map(float, at)
+                m.pose.orientation.w = 1.0
+                w.write(subject, serialize_message(m), message.log_time)
+    w.close()
+    return finite
+
+
+def test_a_moving_subject_is_drawn_in_the_rrd_and_through_the_lens(tmp_path):
+    from test_viz_rerun import read_rrd
+
+    from cinecopter_ros.viz.rerun_view import write_rrd
+
+    bag = tmp_path / "subject.mcap"
+    finite = _with_subject(BAG, bag)
+    data = load_flight(bag)
+    track = data.subjects["walker"]
+    assert len(track) > finite > 0.7 * len(track)
+    rrd = read_rrd(write_rrd(bag, tmp_path / "subject.rrd"))
+    entity = rrd["/world/subjects/walker"] if "/world/subjects/walker" in rrd else rrd["world/subjects/walker"]
+    assert entity["time"].size == finite  # a NaN pose is not a position
+    shots = frames(data, lens.horizontal_fov_deg(data.drone))
+    w, h = lens.RESOLUTION
+    seen = [f.subject_pixels["walker"] for f in shots if "walker" in f.subject_pixels]
+    assert len(seen) >= len(shots) - 1  # (a frame may fall just after a NaN: the last finite pose, 20 ms old)
+    np.testing.assert_allclose(seen, [(w / 2, h / 2)] * len(seen), atol=15.0)  # on the axis: the frame's centre
+    plot_contact_sheet(data, tmp_path / "sheet.png")
+    assert (tmp_path / "sheet.png").stat().st_size > 10_000

@@ -74,9 +74,28 @@ def run_live(args) -> int:
     for topic, cls, latched, method in _topics():
         node.create_subscription(cls, topic, callback(topic, decoder(cls), getattr(scene, method)),
                                  LATCHED if latched else deep, raw=True)
+    from geometry_msgs.msg import PoseStamped
+
+    from cinecopter_ros.viz.scene import subject_name
+
+    subjects: set[str] = set()
+
+    def follow_new_subjects() -> None:
+        """Subjects appear when their tracker starts: subscribe to each /targets/NAME/pose the graph offers."""
+        for topic, types in node.get_topic_names_and_types():
+            name = subject_name(topic)
+            if name and name not in subjects and "geometry_msgs/msg/PoseStamped" in types:
+                subjects.add(name)
+                node.create_subscription(PoseStamped, topic, callback(
+                    topic, decoder(PoseStamped), lambda msg, n=name: scene.on_subject(n, msg)), deep, raw=True)
+
     deadline = time.monotonic() + args.duration if args.duration > 0 else None
+    next_look = 0.0
     try:
         while rclpy.ok() and (deadline is None or time.monotonic() < deadline):
+            if time.monotonic() >= next_look:
+                follow_new_subjects()
+                next_look = time.monotonic() + 1.0
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

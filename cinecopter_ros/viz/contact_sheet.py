@@ -1,16 +1,17 @@
 """A contact sheet of the shot: frames of the view through the lens every few seconds of the flight, as a director
 reviews footage. Each frame projects the scene (ground grid, corridors, planned path, waypoints, points of interest)
-through the pinhole at /camera/pose with the profile's field of view and the zoom of that instant (``lens.py``)."""
+through the pinhole at /camera/pose with the profile's field of view and the zoom of that instant (``lens.py``), and
+each moving subject (/targets/NAME/pose) where it was at that instant."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from cinecopter_ros.viz import lens
 from cinecopter_ros.viz.flight_data import FlightData
-from cinecopter_ros.viz.scene import corridor_lines, densify, ground_grid, poi_points
+from cinecopter_ros.viz.scene import SUBJECT_COLOUR, corridor_lines, densify, ground_grid, poi_points
 
 MAX_FRAMES = 16
 
@@ -23,6 +24,7 @@ class Frame:
     quat: np.ndarray            # camera orientation (x, y, z, w), body FLU in map
     poi_in_frame: int           # points of interest inside the frame
     poi_pixels: np.ndarray      # (k, 2) their pixel coordinates
+    subject_pixels: dict = field(default_factory=dict)  # NAME -> (u, v) of each subject inside the frame
 
 
 def frame_times(data: FlightData, every_s: float | None = None) -> np.ndarray:
@@ -51,8 +53,22 @@ def frames(data: FlightData, hfov_deg: float, every_s: float | None = None) -> l
         pos, quat = _at(data.camera_pose, t, "pos", None), _at(data.camera_pose, t, "quat", None)
         zoom = float(_at(data.camera_zoom, t, "zoom", 1.0))
         uv, seen = lens.project(pois, pos, quat, zoom, hfov_deg) if len(pois) else (np.zeros((0, 2)), np.zeros(0, bool))
-        out.append(Frame(float(t), zoom, np.asarray(pos), np.asarray(quat), int(seen.sum()), uv[seen]))
+        subjects = {}
+        for name, track in data.subjects.items():
+            where = _subject_at(track, t)
+            if where is not None:
+                s_uv, s_seen = lens.project(where[None, :], pos, quat, zoom, hfov_deg)
+                if s_seen[0]:
+                    subjects[name] = (float(s_uv[0, 0]), float(s_uv[0, 1]))
+        out.append(Frame(float(t), zoom, np.asarray(pos), np.asarray(quat), int(seen.sum()), uv[seen], subjects))
     return out
+
+
+def _subject_at(track, t: float, stale_s: float = 1.0):
+    """The subject's last finite position at or before ``t``, None if there is none within ``stale_s``."""
+    pos = track["pos"].reshape(-1, 3)
+    ok = np.all(np.isfinite(pos), axis=1) & (track.t <= t + 1e-9) & (track.t >= t - stale_s)
+    return pos[np.flatnonzero(ok)[-1]] if ok.any() else None
 
 
 def _scene_lines(data: FlightData) -> list[tuple[np.ndarray, str, float]]:
@@ -76,6 +92,9 @@ def _draw(ax, data: FlightData, frame: Frame, hfov_deg: float, lines) -> None:
     ax.scatter(uv[seen, 0], uv[seen, 1], s=14, c="black", zorder=3)
     if len(frame.poi_pixels):
         ax.scatter(frame.poi_pixels[:, 0], frame.poi_pixels[:, 1], s=60, marker="x", c="#d62728", zorder=4)
+    for name, (u, v) in frame.subject_pixels.items():
+        ax.scatter([u], [v], s=50, marker="o", facecolors="none", edgecolors=[np.array(SUBJECT_COLOUR) / 255], zorder=4)
+        ax.annotate(name, (u, v), xytext=(4, -4), textcoords="offset points", fontsize=6)
     ax.set_xlim(0, w)
     ax.set_ylim(h, 0)  # image rows grow downwards
     ax.set_aspect("equal")
@@ -108,7 +127,7 @@ def plot_contact_sheet(data: FlightData, path: Path, hfov_deg: float | None = No
         ax.axis("off")
     if not shots:
         axes[0, 0].text(0.5, 0.5, "no /camera/pose in the bag", ha="center", va="center")
-    fig.suptitle(f"through the lens: hfov {hfov_deg:g}° at zoom 1 (×: points of interest)", fontsize=9)
+    fig.suptitle(f"through the lens: hfov {hfov_deg:g}° at zoom 1 (×: points of interest, o: subjects)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -22,6 +22,7 @@ except ImportError:  # mcap reads uncompressed and lz4 chunks without it
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.info import read_info
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
+from cinecopter_ros.viz.scene import subject_name
 
 # Without these there is no flight to look at: the plan, its trajectory, the reference flown and the drone's state.
 REQUIRED_TOPICS = ("/flight_plan/active", "/trajectory/active", "/mission/flat_setpoint", "/drone/odom")
@@ -96,6 +97,7 @@ class FlightData:
     log: list                          # /rosout: dicts t, level, name, msg
     planning_status: list              # dicts: t, plan_id, state, message
     missing_optional: list             # optional topics absent from the bag
+    subjects: dict = field(default_factory=dict)  # NAME -> TimeSeries pos of /targets/NAME/pose (stamp time)
 
     @property
     def flown(self) -> TimeSeries:
@@ -173,6 +175,7 @@ class _Rows:
     def __init__(self, start_ns: int):
         self.start = start_ns
         self.streams = {name: [] for name in ("sp", "od", "gt", "cp", "cz", "cr", "hr", "gj", "gc")}
+        self.subjects: dict[str, list] = {}
         self.diagnostics, self.log, self.status = [], [], []
         self.plan = self.trajectory = self.path = None
         self.trajectory_log = 0
@@ -213,6 +216,10 @@ class _Rows:
                                 "message": msg.message})
         elif topic == "/flight_plan/active":
             self.plan = msg
+        elif subject_name(topic):
+            p = msg.pose.position
+            self.subjects.setdefault(subject_name(topic), []).append(
+                (stamp_nanoseconds(msg.header.stamp) or message.log_time, _vec(p)))
         elif topic == "/trajectory/active":
             self.trajectory, self.trajectory_log = msg, message.log_time
         elif topic == "/trajectory/path":
@@ -250,7 +257,9 @@ def load_flight(path: str | Path) -> FlightData:
     path = Path(path)
     info, counts = _topic_counts(path)
     start = info.start_ns
-    rows = _read_rows(path, start, list(REQUIRED_TOPICS) + [t for t in OPTIONAL_TOPICS if counts.get(t, 0)])
+    subject_topics = sorted(t for t in counts if subject_name(t) and counts[t])
+    rows = _read_rows(path, start, list(REQUIRED_TOPICS) + [t for t in OPTIONAL_TOPICS if counts.get(t, 0)]
+                      + subject_topics)
     plan_msg, traj_msg = rows.plan, rows.trajectory
     waypoints, legs, limits = _read_plan(plan_msg)
     if traj_msg.plan_id and plan_msg.plan_id and traj_msg.plan_id != plan_msg.plan_id:
@@ -272,7 +281,8 @@ def load_flight(path: str | Path) -> FlightData:
         heading_reference=_series(s["hr"], ("heading",), start),
         gimbal=_series(s["gj"], ("angles",), start), gimbal_command=_series(s["gc"], ("angles",), start),
         diagnostics=rows.diagnostics, log=rows.log, planning_status=rows.status,
-        missing_optional=[t for t in OPTIONAL_TOPICS if counts.get(t, 0) == 0])
+        missing_optional=[t for t in OPTIONAL_TOPICS if counts.get(t, 0) == 0],
+        subjects={name: _series(rows_, ("pos",), start) for name, rows_ in sorted(rows.subjects.items())})
 
 
 def sample_trajectory(traj_msg, dt: float) -> tuple[np.ndarray, np.ndarray]:

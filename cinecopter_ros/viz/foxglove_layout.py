@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 LAYOUT_FILE = "cinecopter.json"
+EXAMPLE_SUBJECT_TOPIC = "/targets/walker/pose"
 # The frustum's opening at zoom 1: the same display field of view as the rerun view's pinhole.
 FRUSTUM_DEPTH_M = 1.5
 ASPECT = 16 / 9  # the recorded video format of the supported drones
@@ -145,6 +146,9 @@ def build(hfov_deg: float, max_rate_deg_s: float):
                                                                   gradient=("#1f77b4", "#1f77b4")),
             "/camera/pose": fl.BaseRendererPoseTopicSettings(visible=True, type="axis", axis_scale=0.6),
             "/studio_script/camera_frustum": fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+            # the example subject (config/subjects/walker.yaml); another subject is one click in the topic list
+            EXAMPLE_SUBJECT_TOPIC: fl.BaseRendererPoseTopicSettings(visible=True, type="arrow", color="#2ea043",
+                                                                    arrow_scale=(0.6, 0.3, 0.3)),
         }))
 
     def plot(title: str, series: list[tuple[str, str]], y_min=None):

@@ -12,6 +12,7 @@ import numpy as np
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 from cinecopter_ros.viz import lens, metrics
 from cinecopter_ros.viz.flight_data import _read_plan
+from cinecopter_ros.viz.scene import SUBJECT_COLOUR
 from cinecopter_ros.viz.rerun_view import (SERIES, TIMELINE, blueprint, log_drone_body, log_pinhole_static,
                                            log_plan)
 
@@ -142,6 +143,16 @@ class LiveScene:
         k = lens.intrinsics(zoom, self.hfov_deg or lens.NOMINAL_HFOV_DEG)[0]
         self.rec.log("world/camera/frustum", self.rr.Pinhole(image_from_camera=k.T.copy(),
                                                              resolution=list(lens.RESOLUTION)))
+
+    def on_subject(self, name: str, msg) -> None:
+        """/targets/NAME/pose: the subject where the tracker saw it (a NaN pose is not drawn)."""
+        self._count(f"/targets/{name}/pose")
+        p = _vec(msg.pose.position)
+        if not np.all(np.isfinite(p)):
+            return
+        self._at(msg)
+        self.rec.log(f"world/subjects/{name}", self.rr.Points3D([p], radii=0.3, colors=[SUBJECT_COLOUR],
+                                                                 labels=[name]))
 
     def on_camera_reference(self, msg) -> None:
         self._count("/camera/reference")

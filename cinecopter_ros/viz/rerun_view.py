@@ -7,7 +7,8 @@ starts at 0). Entities (ENU, metres; angles in degrees in the plots):
   preprocessing), ``world/plan/waypoints``, ``world/plan/poi`` (points of interest and vertigo targets);
 * ``world/trajectory/planned`` (the planned path), ``world/trajectory/flown`` (/drone/ground_truth), ``world/reference``
   (the setpoint flown now), ``world/drone`` (pose over time, a box for the body), ``world/camera`` (camera pose over
-  time) with ``world/camera/frustum`` (a pinhole whose focal length follows the zoom);
+  time) with ``world/camera/frustum`` (a pinhole whose focal length follows the zoom), ``world/subjects/NAME`` (a
+  moving subject of /targets/NAME/pose over time, and its path);
 * ``plots/speed/*`` (‖ζ̇_ref‖, ‖ζ̇‖ and the per-leg reference ν_i), ``plots/{acceleration,jerk,snap}/*`` (norms of
   the reference's derivatives and the bounds), ``plots/camera/{yaw,pitch,roll,zoom}/*`` (flown, reference and, for
   yaw, the executor's FlatSetpoint.heading), ``plots/errors/*`` (tracking, framing, POI framing);
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cinecopter_ros.viz import lens, metrics
-from cinecopter_ros.viz.scene import ground_grid, poi_points
+from cinecopter_ros.viz.scene import SUBJECT_COLOUR, ground_grid, poi_points
 from cinecopter_ros.viz.flight_data import FlightData, load_flight
 
 TIMELINE = "sim_time"
@@ -132,6 +133,17 @@ def _log_motion(rec, rr, data: FlightData, hfov_deg: float) -> None:
         rec.log("world/reference", rr.Points3D.from_fields(radii=0.06, colors=[(31, 119, 180)]), static=True)
         rec.send_columns("world/reference", indexes=_time(rr, sp.t),
                          columns=rr.Points3D.columns(positions=sp["pos"]))
+    for name, track in data.subjects.items():
+        ok = np.all(np.isfinite(track["pos"].reshape(-1, 3)), axis=1)  # a tracker's NaN is no position
+        if not ok.any():
+            continue
+        pos = track["pos"].reshape(-1, 3)[ok]
+        rec.log(f"world/subjects/{name}", rr.Points3D.from_fields(radii=0.3, colors=[SUBJECT_COLOUR], labels=[name]),
+                static=True)
+        rec.send_columns(f"world/subjects/{name}", indexes=_time(rr, track.t[ok]),
+                         columns=rr.Points3D.columns(positions=pos))
+        rec.log(f"world/subjects/{name}/path", rr.LineStrips3D([pos], colors=[SUBJECT_COLOUR], radii=0.02),
+                static=True)
     if len(cp):
         rec.send_columns("world/camera", indexes=_time(rr, cp.t),
                          columns=rr.Transform3D.columns(translation=cp["pos"], quaternion=cp["quat"]))

@@ -5,6 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 GROUND_STEP_M = 1.0  # the ground grid's spacing: what gives the view through the lens its scale
+SUBJECT_COLOUR = (46, 160, 67)  # a moving subject (/targets/NAME/pose), apart from the static POIs' red
+
+
+def subject_name(topic: str) -> str | None:
+    """NAME of a subject's topic ``/targets/NAME/pose`` (docs/ros-interfaces.md), else None."""
+    parts = topic.split("/")
+    return parts[2] if len(parts) == 4 and parts[0] == "" and parts[1] == "targets" and parts[3] == "pose" \
+        and parts[2] else None
 
 
 def ground_grid(points: np.ndarray, step: float = GROUND_STEP_M, margin: float = 5.0) -> list[np.ndarray]:
