@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from cinecopter_ros.mission.executor import APPROACH_DISTANCE
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 from cinecopter_ros.viz.flight_data import _read_plan
 from cinecopter_ros.viz.metrics import angle_between, corridor_margins, legs_at, optical_axes
@@ -92,6 +93,12 @@ def check_flight(path: Path, kill, restart_log: str = "") -> tuple[dict, list]:
             here = leg == lg.index
             if lg.is_hold and here.any():
                 margin[here] = -np.linalg.norm(pos[here] - lg.start, axis=1)
+        # an approach leg (a goal accepted away from waypoint 0, e.g. the second client's after the mission: the
+        # reference moves at trajectory time 0) is in no corridor: there the drone is judged on its reference
+        ref = np.array([[sp[i][1].position.x, sp[i][1].position.y, sp[i][1].position.z] for i in idx[on]])
+        approach = (traj_time <= 0.0) & (np.linalg.norm(ref - np.asarray(waypoints[0].position, float), axis=1)
+                                         > APPROACH_DISTANCE + 1e-6)
+        margin[approach] = -np.linalg.norm(pos[approach] - ref[approach], axis=1)
         excess[on] = -margin
     judged = np.isfinite(excess)
     figures["corridor_samples"] = int(judged.sum())

@@ -48,3 +48,63 @@ def test_camera_controller_restarted_mid_flight_resumes_from_the_flown_camera_wi
             break
     # it joins the uninterrupted camera, turning at the rate limit, in about the time the angle needs
     assert caught_up is not None and caught_up <= far / profile.camera_rate_deg_s + 3.0, (far, caught_up)
+
+
+def _mission_then_approach_bag(path, off_approach_m: float = 0.0):
+    """A bag of example 1 flown exactly, then a second goal for the same plan accepted at its end (what the chaos
+    client's /mission/execute did in flights 273, 275, 278 of a 100-flight run): the approach leg back to waypoint 0,
+    16 m at trajectory time 0, the drone ``off_approach_m`` beside it."""
+    from geometry_msgs.msg import Point
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from cinecopter_msgs.msg import FlatSetpoint
+    from cinecopter_ros.bag.writer import BagWriter
+    from cinecopter_ros.ros.flightplan_msgs import plan_to_msg
+    from cinecopter_ros.ros.trajectory_msgs import trajectory_to_msg
+
+    text = (ROOT / "config" / "plans" / "example1.yaml").read_text()
+    result = parse_and_validate(text)
+    traj = plan_with("bspline", result.prepared).trajectory
+    w = BagWriter(path)
+    topics = {name: w.add_topic(name, kind) for name, kind in (
+        ("/flight_plan/active", "cinecopter_msgs/msg/FlightPlan"), ("/trajectory/active", "cinecopter_msgs/msg/Trajectory"),
+        ("/mission/flat_setpoint", "cinecopter_msgs/msg/FlatSetpoint"), ("/drone/ground_truth", "nav_msgs/msg/Odometry"))}
+    w.write(topics["/flight_plan/active"], serialize_message(plan_to_msg(result, "plan-0001", text)), 0)
+    w.write(topics["/trajectory/active"], serialize_message(trajectory_to_msg(traj, "plan-0001")), 0)
+    end, start = traj.evaluate(traj.duration), traj.evaluate(0.0)
+    samples = [(1.0 + t, t, traj.evaluate(t), np.zeros(3)) for t in np.arange(0.0, traj.duration, 0.01)]
+    beside = np.cross(start - end, [0.0, 0.0, 1.0])
+    beside = off_approach_m * beside / np.linalg.norm(beside)
+    t0 = 2.0 + traj.duration
+    samples += [(t0 + s * 10.0, 0.0, end + s * (start - end), beside) for s in np.linspace(0.0, 1.0, 1001)]
+    for k, (t, ttime, p, off) in enumerate(samples):
+        ns = int(round(t * 1e9))
+        sp = FlatSetpoint(plan_id="plan-0001", trajectory_time=float(ttime), position=Point(x=p[0], y=p[1], z=p[2]))
+        sp.header.stamp.sec, sp.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        w.write(topics["/mission/flat_setpoint"], serialize_message(sp), ns)
+        if k % 2 == 0:
+            od = Odometry()
+            od.header.stamp = sp.header.stamp
+            q = p + off
+            od.pose.pose.position = Point(x=float(q[0]), y=float(q[1]), z=float(q[2]))
+            od.pose.pose.orientation.w = 1.0
+            w.write(topics["/drone/ground_truth"], serialize_message(od), ns)
+    w.close()
+
+
+def test_chaos_check_judges_an_approach_leg_on_its_reference_not_on_the_first_legs_corridor(tmp_path):
+    import sys
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from chaos_bag import check_flight
+    from chaos_flights import Kill
+
+    kill = Kill("attitude_fusion", 1.0, 1.0)
+    _mission_then_approach_bag(tmp_path / "ok.mcap")
+    figures, violations = check_flight(tmp_path / "ok.mcap", kill)
+    assert not [v for v in violations if "corridor" in v], violations  # was: "left the corridor by 16.1 m"
+    assert figures["corridor_excess_m"] < 0.01
+    # the approach is still judged: a drone 1 m beside its reference there is a violation
+    _mission_then_approach_bag(tmp_path / "off.mcap", off_approach_m=1.0)
+    figures, violations = check_flight(tmp_path / "off.mcap", kill)
+    assert any("left the corridor by 1.0" in v for v in violations), violations
