@@ -166,6 +166,29 @@ def test_the_shot_starts_only_once_the_camera_hears_the_references(start_node, r
         film.destroy_node()
 
 
+def test_a_controller_started_mid_flight_resumes_only_from_the_actual_camera(start_node, ros_client):
+    """A camera controller (re)started mid-flight whose /camera/pose is not there yet (discovery after a restart):
+    no camera reference until it is, then the references start from where the camera is, not from the plan's."""
+    result = parse_and_validate(PLAN)
+    traj = plan_with("bspline", result.prepared).trajectory
+    node = start_node(NODE, "--params-file", PARAMS)
+    rig = Rig(ros_client)
+    rig.connected()
+    rig.plan_pub.publish(plan_to_msg(result, "plan-1", PLAN))
+    rig.traj_pub.publish(trajectory_to_msg(traj, "plan-1"))
+    assert wait_until(lambda: (ros_client.spin_for(0.05), "camera references ready" in node.output())[1], 30)
+    for k in range(10):
+        rig.step(k, 5.0 + 0.01 * k, traj=traj, timeout=0.3)
+    assert not rig.camera, "a camera reference before the camera was known"
+    assert "references held until the first /camera/pose" in node.output()
+    away = Rotation.from_euler("ZYX", [2.0, 0.3, 0.0]).as_matrix()  # far from the plan's camera at t = 5 s
+    rig.camera_at(away)
+    assert wait_until(lambda: rig.step(10, 5.1, traj=traj, timeout=0.3), 20), node.output()
+    q = rig.camera[10].orientation
+    angle = (Rotation.from_matrix(away).inv() * Rotation.from_quat([q.x, q.y, q.z, q.w])).magnitude()
+    assert np.degrees(angle) < 0.5  # from the actual camera (then turned at the rate limit)
+
+
 def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_client):
     node = start_node(NODE, "--params-file", PARAMS)
     rig = Rig(ros_client)
