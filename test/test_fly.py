@@ -202,7 +202,7 @@ def test_fly_starts_the_recorder_and_the_nodes_of_graph_yaml(tmp_path):
 
 @pytest.mark.graph
 def test_in_lockstep_a_stalled_planner_holds_the_clock_instead_of_flying_the_tail(tmp_path):
-    """The planner stopped (SIGSTOP) for 12 s of wall time after its first window: the simulated clock waits at the committed end
+    """The planner stopped (SIGSTOP) for 12 s of wall time once the mission started: the simulated clock waits at the committed end
     (the executor holds its setpoint, the lockstep holds the clock) and the whole plan is flown, no provisional tail,
     every waypoint passed at speed."""
     import signal
@@ -219,11 +219,12 @@ def test_in_lockstep_a_stalled_planner_holds_the_clock_instead_of_flying_the_tai
     proc = subprocess.Popen([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(plan), "--bag", str(bag),
                              "--run-dir", str(run), "--json"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    log, deadline, stopped = run / "trajectory_planner.log", time.monotonic() + 300, None
+    log, deadline, stopped = run / "mission_executor.log", time.monotonic() + 300, None
     try:
         while time.monotonic() < deadline and proc.poll() is None:
-            # after its first window: one leg committed, which the mission starts and flies within seconds
-            if log.exists() and "after 1 horizon step(s)" in log.read_text():
+            # once the mission started on the first windows (stopped at its first window, the planner could not
+            # finish delivering it: fly would wait for it, and the drone would never meet the committed end)
+            if log.exists() and "mission plan-0001: preroll" in log.read_text():
                 stopped = int((run / "trajectory_planner.pid").read_text())
                 os.kill(stopped, signal.SIGSTOP)
                 time.sleep(12.0)  # below the DDS lease: a planner silent longer counts as gone
@@ -239,7 +240,7 @@ def test_in_lockstep_a_stalled_planner_holds_the_clock_instead_of_flying_the_tai
                 pass
         if proc.poll() is None:
             proc.kill()
-    assert stopped is not None, "the planner never published its first window"
+    assert stopped is not None, "the mission never started"
     doc = json.loads(out)
     print(f"\n{doc['message']}")
     assert proc.returncode == 0 and doc["success"] is True, err[-2000:]
