@@ -89,7 +89,9 @@ class Rig:
         return k in self.heading and k in self.camera
 
 
-def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start_node, ros_client):
+def ready_rig(start_node, ros_client):
+    """The node started and connected, example 1's plan and trajectory latched, its references built:
+    (validation result, trajectory, node, rig)."""
     result = parse_and_validate(PLAN)
     traj = plan_with("bspline", result.prepared).trajectory
     node = start_node(NODE, "--params-file", PARAMS)
@@ -99,6 +101,11 @@ def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start
     rig.traj_pub.publish(trajectory_to_msg(traj, "plan-1"))
     assert wait_until(lambda: (ros_client.spin_for(0.05), "camera references ready" in node.output())[1], 30), \
         node.output()
+    return result, traj, node, rig
+
+
+def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start_node, ros_client):
+    result, traj, node, rig = ready_rig(start_node, ros_client)
     # the same controller in this process, stepped at the same trajectory times, gives the same references
     core = CameraController(result.plan, traj, load_profile("bebop2"),
                             CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml"))
@@ -126,19 +133,12 @@ def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start
 def test_the_shot_starts_only_once_the_camera_hears_the_references(start_node, ros_client):
     """The node that films (publisher of /camera/pose) must have subscribed to the references, as this node's
     discovery sees it, before the shot starts: references it does not hear would leave the camera behind, then jump."""
-    result = parse_and_validate(PLAN)
-    traj = plan_with("bspline", result.prepared).trajectory
-    node = start_node(NODE, "--params-file", PARAMS)
-    rig = Rig(ros_client)
-    rig.connected()
+    result, traj, node, rig = ready_rig(start_node, ros_client)
     ros_client.node.destroy_publisher(rig.pose)  # the rig listens to the references: here another node films
     film = ros_client.rclpy.create_node("film", context=ros_client.context, start_parameter_services=False)
     ros_client.executor.add_node(film)
     try:
         pose = film.create_publisher(PoseStamped, "/camera/pose", STREAM)
-        rig.plan_pub.publish(plan_to_msg(result, "plan-1", PLAN))
-        rig.traj_pub.publish(trajectory_to_msg(traj, "plan-1"))
-        assert wait_until(lambda: (ros_client.spin_for(0.05), "camera references ready" in node.output())[1], 30)
         start = CameraController(result.plan, traj, load_profile("bebop2"),
                                  CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml")).start_orientation()
         m = PoseStamped()
@@ -169,14 +169,7 @@ def test_the_shot_starts_only_once_the_camera_hears_the_references(start_node, r
 def test_a_controller_started_mid_flight_resumes_only_from_the_actual_camera(start_node, ros_client):
     """A camera controller (re)started mid-flight whose /camera/pose is not there yet (discovery after a restart):
     no camera reference until it is, then the references start from where the camera is, not from the plan's."""
-    result = parse_and_validate(PLAN)
-    traj = plan_with("bspline", result.prepared).trajectory
-    node = start_node(NODE, "--params-file", PARAMS)
-    rig = Rig(ros_client)
-    rig.connected()
-    rig.plan_pub.publish(plan_to_msg(result, "plan-1", PLAN))
-    rig.traj_pub.publish(trajectory_to_msg(traj, "plan-1"))
-    assert wait_until(lambda: (ros_client.spin_for(0.05), "camera references ready" in node.output())[1], 30)
+    _, traj, node, rig = ready_rig(start_node, ros_client)
     for k in range(10):
         rig.step(k, 5.0 + 0.01 * k, traj=traj, timeout=0.3)
     assert not rig.camera, "a camera reference before the camera was known"

@@ -340,8 +340,8 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
             rclpy.spin_once(node, timeout_sec=0.1)
         autopilot = _AutopilotWatch(node)
         flying_since = time.monotonic()
-        flying_pids.update({spec.name: node_pid(run_dir, spec) for spec, _ in nodes if spec.name in CRITICAL_NODES})
         pids = {spec.name: node_pid(run_dir, spec) for spec, _ in nodes}
+        flying_pids.update({name: pid for name, pid in pids.items() if name in CRITICAL_NODES})
         cpu_before = {name: _cpu_seconds(pid) for name, pid in pids.items()}
         try:
             ok, message, last = mission.start(
