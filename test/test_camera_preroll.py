@@ -194,3 +194,44 @@ waypoints:
     assert [w for w in parse_and_validate(base.replace("BEH", "{constant: 45}")).warnings if "start_camera" in w]
     assert not [w for w in parse_and_validate(base.replace("BEH", "{ramp: {target: 90}}")).warnings
                 if "start_camera" in w]
+
+
+def test_a_newer_window_built_during_the_preroll_continues_its_turn_where_it_is():
+    """The planner's next window (the same plan) rebuilds the references while the camera turns: the turn goes on
+    from where it is, as one controller would have turned it (a restart from the actual camera held it still again
+    for HOLD_BEFORE and ended it late: the trajectory then started under a camera still turning, 26.8 deg/s)."""
+    r, traj = ORBIT_PLANNED
+    R_actual = camera_rotation(90, 10, 0).as_matrix()
+    one = CameraController(r.plan, traj, load_profile(r.drone), TUNED)
+    d = one.start_from(R_actual)
+    steps = int(round((d + 0.5) / 0.01))
+    alone = [one.step(0.0).orientation for _ in range(steps)]
+    first = CameraController(r.plan, traj, load_profile(r.drone), TUNED)
+    first.start_from(R_actual)
+    split = [first.step(0.0).orientation for _ in range(80)]  # into the turn (after the 0.5 s held still)
+    second = CameraController(r.plan, traj, load_profile(r.drone), TUNED)
+    second.continue_from(first)
+    split += [second.step(0.0).orientation for _ in range(steps - 80)]
+    gap = max(math.degrees(geodesic_angle(a, b)) for a, b in zip(alone, split))
+    assert gap < 1e-4, gap  # the same turn (acos noise only)
+    assert math.degrees(geodesic_angle(split[-1], second.start_orientation())) < 0.05
+    assert second.preroll is None and second.output_limited == 0
+
+
+def test_the_preroll_counts_from_the_camera_controllers_first_reference_and_waits_for_it_to_stop():
+    from cinecopter_ros.mission.preroll import PreRoll, reference_still
+
+    p = PreRoll(10.0, 2.4)
+    p.camera_ready, p.aligned = False, True
+    p.answered(10.7)  # the controller answered 0.7 s after the goal: its turn ends 0.7 s later too
+    p.answered(11.5)  # only the first answer counts
+    assert p.end == pytest.approx(13.1)
+    p.reference_still = True
+    assert not p.done(12.5) and p.done(13.1)
+    p.reference_still = False  # still turning (a controller that fell behind): the trajectory waits
+    assert not p.done(14.0) and p.done(10.0 + 2.4 + p.timeout)
+    R = camera_rotation(180, 18.4, 0)
+    assert reference_still(R.as_quat(), [0.0, 0.0, 0.005], R.as_matrix())
+    assert not reference_still(R.as_quat(), [0.0, 0.0, math.radians(3.5)], R.as_matrix())  # braking at 0.9 deg
+    assert not reference_still(camera_rotation(178, 18.4, 0).as_quat(), [0.0, 0.0, 0.0], R.as_matrix())
+    assert not reference_still(R.as_quat(), [np.nan, 0.0, 0.0], R.as_matrix())

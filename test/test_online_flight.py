@@ -199,6 +199,15 @@ def worst_steps(a: dict) -> dict:
             for name in ("position", "velocity", "acceleration", "jerk")}
 
 
+def where_worst(a: dict, name: str) -> str:
+    """Where the largest step of ``name`` is: its stamp and the stamps and values around it (for a failure's message)."""
+    periods = np.maximum(np.round(np.diff(a["t"]) / 0.01), 1.0)
+    k = int(np.argmax(np.linalg.norm(np.diff(a[name], axis=0), axis=1) / periods))
+    around = range(max(0, k - 2), min(len(a["t"]), k + 4))
+    return f"{name} at t={a['t'][k]:.3f}: " + "; ".join(
+        f"{a['t'][i]:.3f} {np.round(a[name][i], 5).tolist()}" for i in around)
+
+
 def style_bounds(data: dict, speed: float) -> dict:
     """What the style bounds allow in 10 ms: v_max, a_max, j_max, s_max times the period (1 % margin)."""
     return {"position": speed * 0.01 * 1.01, "velocity": 1.0 * 0.01 * 1.01, "acceleration": 0.3 * 0.01 * 1.01,
@@ -220,6 +229,8 @@ def test_streaming_flight_of_a_long_random_walk(graph, client):
     assert result.result.success, result.result.message
     assert result.result.plan_id == plan_id and result.result.provisional_tails == 0
     a = arrays(mission.setpoints())
+    assert np.all(np.diff(a["t"]) >= 0), f"setpoints out of order at t = {a['t'][np.argmin(np.diff(a['t']))]:.3f} s"
+    np.savez(graph.tmp / "streaming_setpoints.npz", **{k: v for k, v in a.items() if k != "plan_id"})
     # never stopped at a lock or sphere waypoint: the reference speed where it passes closest to each of them
     for i, w in enumerate(data["waypoints"][1:-1], start=1):
         d = np.linalg.norm(a["position"] - w["position"], axis=1)
@@ -228,7 +239,7 @@ def test_streaming_flight_of_a_long_random_walk(graph, client):
     np.testing.assert_allclose(a["position"][-1], data["waypoints"][-1]["position"], atol=1e-3)
     s = worst_steps(a)
     bounds = style_bounds(data, max(w["segment"]["speed"] for w in data["waypoints"][1:]))
-    assert all(s[k] <= bounds[k] for k in s), (s, bounds)
+    assert all(s[k] <= bounds[k] for k in s), (s, bounds, [where_worst(a, k) for k in s if s[k] > bounds[k]])
 
 
 def amended(data: dict, towards: int) -> tuple[dict, int]:

@@ -233,6 +233,17 @@ class CameraController:
                                f"orientation to the shot's start in {slew.duration:.1f} s")
         return slew.duration
 
+    def continue_from(self, other: "CameraController") -> None:
+        """Take over the shot ``other`` started (a newer window of the same plan, before the trajectory starts): its
+        pre-roll goes on where it is (restarted from the actual camera it would hold still again, then turn
+        late, and the trajectory would start under a camera still turning), on the same yaw turn, with its virtual
+        model's state and last output."""
+        self._yaw_v = self._yaw_v + 2 * math.pi * round((other._yaw_v[0] - self._yaw_v[0]) / (2 * math.pi))
+        self.nmfc = other.nmfc
+        self.preroll, self.preroll_s, self._preroll_yaw = other.preroll, other.preroll_s, other._preroll_yaw
+        self._R_out, self._last_t, self._last_pitch = other._R_out, other._last_t, other._last_pitch
+        self._pitch_follower, self._zoom_follower = other._pitch_follower, other._zoom_follower
+
     @staticmethod
     def _slew_yaw(slew: Slew, yaw0: float, samples: int = 64) -> float:
         """Yaw at the end of the slew, unwrapped continuously from ``yaw0``."""

@@ -120,6 +120,7 @@ class MissionExecutor:
         distance = float(np.linalg.norm(np.asarray(drone_position, float) - start))
         self.preroll = PreRoll(now, preroll)
         self.preroll.camera_ready = not wait_for_camera
+        self.preroll.reference_still |= not wait_for_camera  # nobody to hear from: the time and the camera decide
         # the heading flown while the camera turns: the drone's own, as on the approach (the autopilot falls back on
         # it until the camera controller's heading arrives: the plan's start heading would whip the drone there)
         self.preroll_heading = drone_heading

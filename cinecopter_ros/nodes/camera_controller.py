@@ -186,6 +186,11 @@ class CameraControllerNode(Node):
             self.get_logger().warning(f"plan {plan_id}: {c}")
         self._follow(controller.follow.names)
         controller.follow.trackers = self.trackers
+        at_start = ttime <= 1e-6 and (self.last_ttime is None or self.last_ttime <= 1e-6)
+        if (at_start and self.controller is not None and self.started_key == self.controller_key
+                and self.controller_key[0] == plan_id and self.controller_update.splice_from == update.splice_from):
+            controller.continue_from(self.controller)  # the shot started (its pre-roll, maybe): it goes on
+            self.started_key = key
         self.controller, self.controller_key, self.controller_update = controller, key, update
         self.get_logger().info(f"plan {plan_id}: camera references ready ({controller.duration:.1f} s)")
         return controller

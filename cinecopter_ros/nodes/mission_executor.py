@@ -36,7 +36,7 @@ from cinecopter_ros.mission.executor import FlatReference, MissionExecutor
 from cinecopter_ros.mission.heading import plan_heading
 from cinecopter_ros.mission.latch import FlightLatch
 from cinecopter_ros.camera.controller import CameraControlConfig
-from cinecopter_ros.mission.preroll import on_start, preroll_seconds
+from cinecopter_ros.mission.preroll import on_start, preroll_seconds, reference_still
 from cinecopter_ros.profiles import find_config_file
 from cinecopter_ros.quaternion import xyzw_from_yaw, yaw_from_xyzw
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
@@ -122,6 +122,8 @@ class MissionExecutorNode(Node):
         self.withheld = None  # ([(now, stamp) of each tick held back], wall time the wait began, last keep-alive)
         self.planner_waits, self.planner_waited = 0, 0.0
         self.last_flat = None
+        self.stream_lock = threading.RLock()  # the clock's ticks and the release of withheld ones stream in order
+        self.last_published = float("-inf")  # graph time of the last setpoint streamed
 
         latched = MutuallyExclusiveCallbackGroup()
         self.create_subscription(TrajectoryMsg, "/trajectory/active", self.on_trajectory, LATCHED, callback_group=latched)
@@ -262,14 +264,17 @@ class MissionExecutorNode(Node):
             self.drone_heading = yaw_from_xyzw(q.x, q.y, q.z, q.w)
 
     def on_camera_reference(self, msg) -> None:
-        """The camera controller answers the mission (its first reference stamped since the goal): the pre-roll may
-        end (mission/preroll.py). Only the stamp is read."""
+        """The camera controller answers the mission (its first reference stamped since the goal: its turn starts)
+        and, later, holds still on the shot's start (its turn is over): the pre-roll may end (mission/preroll.py)."""
         with self.lock:
             mission = self.mission
-            if mission is not None and not mission.preroll.camera_ready \
-                    and stamp_seconds(msg.header.stamp) >= self.mission_begin - 1e-9:
-                mission.preroll.camera_ready = True
-            waiting = mission is not None and not mission.preroll.camera_ready
+            if mission is not None and stamp_seconds(msg.header.stamp) >= self.mission_begin - 1e-9:
+                mission.preroll.answered(stamp_seconds(msg.header.stamp))
+                q, w = msg.orientation, msg.angular_velocity
+                if mission.preroll.seconds > 0:
+                    mission.preroll.reference_still = reference_still((q.x, q.y, q.z, q.w), (w.x, w.y, w.z),
+                                                                      self.mission_camera_start)
+            waiting = mission is not None and mission.phase in ("idle", "approach", "preroll")
         if not waiting and self.reference_sub is not None:
             self.action_node.destroy_subscription(self.reference_sub)  # the action node's thread: ours
             self.reference_sub = None
@@ -444,6 +449,10 @@ class MissionExecutorNode(Node):
     def _release(self) -> None:
         """Steady timer while ticks are held back: fly them once the planner delivered (or failed, or died, or the
         wait is over); meanwhile repeat the last setpoint so that the lockstep keeps waiting for this node."""
+        with self.stream_lock:  # no tick of the clock between the release and the ticks released
+            self._release_withheld()
+
+    def _release_withheld(self) -> None:
         if self.withheld is None:
             return
         ticks, began, alive = self.withheld
@@ -472,6 +481,16 @@ class MissionExecutorNode(Node):
         if now is None:
             clock_now = self.get_clock().now()
             now, stamp = clock_now.nanoseconds * 1e-9, clock_now.to_msg()
+        with self.stream_lock:
+            self._tick(now, stamp, wait)
+
+    def _tick(self, now: float, stamp, wait: bool) -> None:
+        """One period of the stream, under ``stream_lock``: its setpoints never go back in time (a consumer that
+        differentiates them, or a drone flying the latest one, would see a reference that jumps two periods)."""
+        if now < self.last_published - 1e-9:
+            self.get_logger().warning(f"tick at t = {now:.3f} s after the setpoint of t = {self.last_published:.3f} s "
+                                      "was published: not streamed", throttle_duration_sec=1.0)
+            return
         if self.withheld is not None and wait:
             ticks = self.withheld[0]
             # the lockstep pipelines `lockstep_depth` periods (1 by default): the clock may announce the next one
@@ -497,6 +516,7 @@ class MissionExecutorNode(Node):
                 self.hold, self.hold_plan_id = ref, plan_id
         if ref is None:
             return
+        self.last_published = now
         setpoint, flat = setpoint_messages(ref, stamp, plan_id)
         self.flat_pub.publish(flat)  # first: the simulator's lockstep and the camera controller wait for it
         self.last_flat = flat
