@@ -311,8 +311,15 @@ def test_live_amendments_refused_on_the_flown_part_and_spliced_on_the_future(gra
     np.testing.assert_allclose(a["position"][-1], good["waypoints"][-1]["position"], atol=1e-3)
     # the camera heading follows without a jump: no step above the camera's rate limit
     rate = math.radians(load_profile("bebop2").camera_rate_deg_s)
-    h = np.unwrap([m.heading for m in client.headings[-len(a["t"]):]])
-    assert np.abs(np.diff(h)).max() <= rate * 0.01 * 1.05
+    hm = client.headings[-len(a["t"]):]
+    h = np.unwrap([m.heading for m in hm])
+    th = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in hm])
+    np.savez(graph.tmp / "amendment_headings.npz", t=th, h=h, setpoint_t=a["t"])
+    k = int(np.argmax(np.abs(np.diff(h))))
+    assert np.abs(np.diff(h)).max() <= rate * 0.01 * 1.05, (
+        f"heading step {np.degrees(h[k + 1] - h[k]):.2f} deg at t = {th[k]:.2f} s (splice at "
+        f"{splice.splice_time:.2f} s of trajectory time): " + ", ".join(
+            f"{th[i]:.2f} {np.degrees(h[i]):.2f}" for i in range(max(0, k - 3), min(len(h), k + 4))))
 
 
 def test_planner_killed_mid_stream_stops_the_drone_at_rest_on_the_tail(graph, client):
