@@ -182,6 +182,53 @@ def test_a_controller_started_mid_flight_resumes_only_from_the_actual_camera(sta
     assert np.degrees(angle) < 0.5  # from the actual camera (then turned at the rate limit)
 
 
+def test_a_controller_started_mid_flight_resumes_only_once_the_camera_hears_it(start_node, ros_client):
+    """Mid-flight too, the node that films must hear the references before they resume: a restarted controller whose
+    publishers had not matched the simulator yet walked its output from the camera at the rate limit unheard, and the
+    camera met it 1.6 and 4.4 deg away (chaos flights 205, 221). Until then the camera is held where it films."""
+    _, traj, node, rig = ready_rig(start_node, ros_client)
+    ros_client.node.destroy_publisher(rig.pose)  # the rig listens to the references: here another node films
+    film = ros_client.rclpy.create_node("film", context=ros_client.context, start_parameter_services=False)
+    ros_client.executor.add_node(film)
+    try:
+        pose = film.create_publisher(PoseStamped, "/camera/pose", STREAM)
+        away = Rotation.from_euler("ZYX", [2.0, 0.3, 0.0])  # far from the plan's camera at t = 5 s
+        m = PoseStamped()
+        m.header.frame_id = "map"
+        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = map(
+            float, away.as_quat())
+        assert wait_until(lambda: (ros_client.spin_for(0.05), pose.get_subscription_count() > 0)[1], 20)
+        for _ in range(5):
+            pose.publish(m)
+            ros_client.spin_for(0.05)
+        for k in range(20):
+            rig.step(k, 5.0 + 0.01 * k, traj=traj, timeout=0.3)
+        assert "references held until the camera's node subscribes to /camera/reference" in node.output()
+        held = [np.degrees((away.inv() * Rotation.from_quat([c.orientation.x, c.orientation.y, c.orientation.z,
+                                                             c.orientation.w])).magnitude()) for c in rig.camera.values()]
+        assert held and max(held) < 1e-6, held  # held where it films, not walked towards the plan's camera
+        film.create_subscription(CameraReference, "/camera/reference", lambda _: None, STREAM)
+        film.create_subscription(HeadingReference, "/camera/heading_reference", lambda _: None, STREAM)
+        def quat(c):
+            return Rotation.from_quat([c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w])
+
+        resumed, k = None, 20
+        while k < 1000 and (resumed is None or k < resumed + 20):
+            if rig.step(k, 5.0 + 0.01 * k, traj=traj, timeout=0.3) and resumed is None \
+                    and np.degrees((away.inv() * quat(rig.camera[k])).magnitude()) > 1e-6:
+                resumed = k
+            k += 1
+        assert resumed is not None, node.output()
+        out = [quat(c) for j, c in sorted(rig.camera.items()) if j >= resumed - 1]
+        steps = [np.degrees((a.inv() * b).magnitude()) for a, b in zip(out, out[1:])]
+        rate = load_profile("bebop2").camera_rate_deg_s
+        assert max(steps) <= rate * 0.01 + 1e-6, steps  # from where it was held, at the rate limit at most
+        assert np.degrees((away.inv() * out[-1]).magnitude()) > 1.0  # and it did resume towards the plan's camera
+    finally:
+        ros_client.executor.remove_node(film)
+        film.destroy_node()
+
+
 def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_client):
     node = start_node(NODE, "--params-file", PARAMS)
     rig = Rig(ros_client)

@@ -214,11 +214,15 @@ class CameraControllerNode(Node):
                 self._report(f"start:{msg.plan_id}:{why}", f"plan {msg.plan_id}: shot start held until {why} "
                              "(the pre-roll starts from the actual camera)")
                 return
-        elif controller is not None and self.started_key != self.controller_key and self.camera_pose is None:
+        elif controller is not None and self.started_key != self.controller_key and (
+                self.camera_pose is None or self._camera_deaf()):
             # Mid-flight (a node restarted while discovery is slow): resuming needs the camera that films, or the
-            # first reference is the plan's, wherever the camera is (an 18.9 deg jump in a chaos flight); held
-            # meanwhile, the gimbal keeping its last reference
-            self._report(f"resume:{msg.plan_id}", f"plan {msg.plan_id}: references held until the first /camera/pose "
+            # first reference is the plan's, wherever the camera is (an 18.9 deg jump in a chaos flight), and it
+            # must hear the references, or it meets them only once its subscriptions match, already turned away
+            # from where it held (1.6 and 4.4 deg jumps in chaos flights 205 and 221); held meanwhile, the gimbal
+            # keeping its last reference
+            why = "the first /camera/pose" if self.camera_pose is None else self._camera_deaf()
+            self._report(f"resume:{msg.plan_id}:{why}", f"plan {msg.plan_id}: references held until {why} "
                          "(they resume from the actual camera)")
             controller = None
         if controller is not None and math.isfinite(msg.trajectory_time):
