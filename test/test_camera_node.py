@@ -1,6 +1,7 @@
 """The camera controller node as its own process over DDS: driven by a plan, a trajectory and flat setpoints."""
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from pathlib import Path
@@ -130,40 +131,51 @@ def test_publishes_the_nmfc_heading_and_camera_reference_for_each_setpoint(start
     assert max(h.heading for h in rig.heading.values()) <= math.pi  # wrapped on the topic
 
 
-def test_the_shot_starts_only_once_the_camera_hears_the_references(start_node, ros_client):
-    """The node that films (publisher of /camera/pose) must have subscribed to the references, as this node's
-    discovery sees it, before the shot starts: references it does not hear would leave the camera behind, then jump."""
-    result, traj, node, rig = ready_rig(start_node, ros_client)
+@contextlib.contextmanager
+def deaf_filming_node(ros_client, rig, orientation: Rotation):
+    """Another node than the rig films (publishes /camera/pose at ``orientation``) and does not listen to the
+    references yet; ``listen()`` subscribes it to both."""
     ros_client.node.destroy_publisher(rig.pose)  # the rig listens to the references: here another node films
     film = ros_client.rclpy.create_node("film", context=ros_client.context, start_parameter_services=False)
     ros_client.executor.add_node(film)
     try:
         pose = film.create_publisher(PoseStamped, "/camera/pose", STREAM)
-        start = CameraController(result.plan, traj, load_profile("bebop2"),
-                                 CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml")).start_orientation()
         m = PoseStamped()
         m.header.frame_id = "map"
         m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = map(
-            float, Rotation.from_matrix(start).as_quat())
+            float, orientation.as_quat())
         assert wait_until(lambda: (ros_client.spin_for(0.05), pose.get_subscription_count() > 0)[1], 20)
         for _ in range(5):
             pose.publish(m)
             ros_client.spin_for(0.05)
+
+        def listen():
+            film.create_subscription(CameraReference, "/camera/reference", lambda _: None, STREAM)
+            film.create_subscription(HeadingReference, "/camera/heading_reference", lambda _: None, STREAM)
+        yield listen
+    finally:
+        ros_client.executor.remove_node(film)
+        film.destroy_node()
+
+
+def test_the_shot_starts_only_once_the_camera_hears_the_references(start_node, ros_client):
+    """The node that films (publisher of /camera/pose) must have subscribed to the references, as this node's
+    discovery sees it, before the shot starts: references it does not hear would leave the camera behind, then jump."""
+    result, traj, node, rig = ready_rig(start_node, ros_client)
+    start = CameraController(result.plan, traj, load_profile("bebop2"),
+                             CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml")).start_orientation()
+    with deaf_filming_node(ros_client, rig, Rotation.from_matrix(start)) as listen:
         # the filming node does not listen: the shot's start is held, and nothing is published meanwhile
         assert not any(rig.step(k, 0.0, traj=traj, timeout=0.3) for k in range(10))
         assert not rig.camera and not rig.heading
         assert "shot start held until the camera's node subscribes to /camera/reference" in node.output()
-        film.create_subscription(CameraReference, "/camera/reference", lambda _: None, STREAM)
-        film.create_subscription(HeadingReference, "/camera/heading_reference", lambda _: None, STREAM)
+        listen()
         assert wait_until(lambda: rig.step(10, 0.0, traj=traj, timeout=0.3), 20), node.output()
         assert all(rig.step(k, 0.01 * (k - 10), traj=traj) for k in range(11, 40))
         q = rig.camera[10].orientation
         # from the actual camera, on the shot's start
         angle = (Rotation.from_matrix(start).inv() * Rotation.from_quat([q.x, q.y, q.z, q.w])).magnitude()
         assert np.degrees(angle) < 0.5
-    finally:
-        ros_client.executor.remove_node(film)
-        film.destroy_node()
 
 
 def test_a_controller_started_mid_flight_resumes_only_from_the_actual_camera(start_node, ros_client):
@@ -187,28 +199,15 @@ def test_a_controller_started_mid_flight_resumes_only_once_the_camera_hears_it(s
     publishers had not matched the simulator yet walked its output from the camera at the rate limit unheard, and the
     camera met it 1.6 and 4.4 deg away (chaos flights 205, 221). Until then the camera is held where it films."""
     _, traj, node, rig = ready_rig(start_node, ros_client)
-    ros_client.node.destroy_publisher(rig.pose)  # the rig listens to the references: here another node films
-    film = ros_client.rclpy.create_node("film", context=ros_client.context, start_parameter_services=False)
-    ros_client.executor.add_node(film)
-    try:
-        pose = film.create_publisher(PoseStamped, "/camera/pose", STREAM)
-        away = Rotation.from_euler("ZYX", [2.0, 0.3, 0.0])  # far from the plan's camera at t = 5 s
-        m = PoseStamped()
-        m.header.frame_id = "map"
-        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = map(
-            float, away.as_quat())
-        assert wait_until(lambda: (ros_client.spin_for(0.05), pose.get_subscription_count() > 0)[1], 20)
-        for _ in range(5):
-            pose.publish(m)
-            ros_client.spin_for(0.05)
+    away = Rotation.from_euler("ZYX", [2.0, 0.3, 0.0])  # far from the plan's camera at t = 5 s
+    with deaf_filming_node(ros_client, rig, away) as listen:
         for k in range(20):
             rig.step(k, 5.0 + 0.01 * k, traj=traj, timeout=0.3)
         assert "references held until the camera's node subscribes to /camera/reference" in node.output()
         held = [np.degrees((away.inv() * Rotation.from_quat([c.orientation.x, c.orientation.y, c.orientation.z,
                                                              c.orientation.w])).magnitude()) for c in rig.camera.values()]
         assert held and max(held) < 1e-6, held  # held where it films, not walked towards the plan's camera
-        film.create_subscription(CameraReference, "/camera/reference", lambda _: None, STREAM)
-        film.create_subscription(HeadingReference, "/camera/heading_reference", lambda _: None, STREAM)
+        listen()
         def quat(c):
             return Rotation.from_quat([c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w])
 
@@ -224,9 +223,6 @@ def test_a_controller_started_mid_flight_resumes_only_once_the_camera_hears_it(s
         rate = load_profile("bebop2").camera_rate_deg_s
         assert max(steps) <= rate * 0.01 + 1e-6, steps  # from where it was held, at the rate limit at most
         assert np.degrees((away.inv() * out[-1]).magnitude()) > 1.0  # and it did resume towards the plan's camera
-    finally:
-        ros_client.executor.remove_node(film)
-        film.destroy_node()
 
 
 def test_without_plan_or_trajectory_the_camera_is_held_still(start_node, ros_client):
