@@ -66,10 +66,10 @@ class Subscriber(threading.Thread):
                 pass
 
 
-def fly(plan: str, mode: str) -> dict:
+def fly(plan: str, mode: str, real_time_factor: float = 0.0) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(ROOT / "config/plans" / plan),
-               "--bag", f"{tmp}/b.mcap", "--json"]
+               "--bag", f"{tmp}/b.mcap", "--json", "--real-time-factor", str(real_time_factor)]
         sub = None
         if mode != "none":
             port = free_port()
@@ -89,6 +89,11 @@ def fly(plan: str, mode: str) -> dict:
         return d
 
 
+def late(d: dict) -> int:
+    """Periods a live reference topic delivered late (the simulator's count, paced runs only)."""
+    return int(d.get("summary", {}).get("late_periods") or 0)
+
+
 def bridge_cpu(d: dict) -> float:
     return d["node_cpu_s"].get("foxglove_bridge") or 0.0
 
@@ -102,29 +107,34 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--plan", default="example1.yaml")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--real-time-factor", type=float, default=0.0,
+                    help="0: lockstep, as fast as the graph goes (the cost is the real-time factor lost); 1: paced "
+                         "at real time, as a drone flies (the cost is CPU and the periods a node delivered late)")
     args = ap.parse_args()
     modes = ("none", "idle", "client")
-    print(f"plan {args.plan}; load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    print(f"plan {args.plan}, real-time factor {args.real_time_factor or 'unbounded (lockstep)'}; load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     runs: dict = {m: [] for m in modes}
     for r in range(args.rounds):
         for m in modes:
-            d = fly(args.plan, m)
+            d = fly(args.plan, m, args.real_time_factor)
             if "error" in d:
                 print(f"round {r + 1} {m}: failed: {d['error']}")
                 continue
             runs[m].append(d)
-            print(f"round {r + 1} {m:<6} x real {d['real_time_factor']:.2f}  graph CPU {graph_cpu(d):.1f} s  "
+            print(f"round {r + 1} {m:<6} x real {d['real_time_factor']:.2f}  late periods {late(d)}  "
+                  f"graph CPU {graph_cpu(d):.1f} s  "
                   f"bridge CPU {bridge_cpu(d):.1f} s  client: {d['client_channels']} channels, "
                   f"{d['client_messages']} messages  (load {os.getloadavg()[0]:.1f})", flush=True)
     base = statistics.median(d["real_time_factor"] for d in runs["none"]) if runs["none"] else float("nan")
-    print(f"\n{'mode':<30} {'median x real':>13} {'vs no bridge':>13} {'graph CPU s':>11} {'bridge CPU s':>12}  all")
+    print(f"\n{'mode':<30} {'median x real':>13} {'vs no bridge':>13} {'late periods':>12} {'graph CPU s':>11} "
+          f"{'bridge CPU s':>12}  all")
     labels = {"none": "no bridge", "idle": "bridge, no client", "client": "bridge + 1 client (all topics)"}
     for m in modes:
         if not runs[m]:
             continue
         f = [d["real_time_factor"] for d in runs[m]]
         med = statistics.median(f)
-        print(f"{labels[m]:<30} {med:13.2f} {med / base:13.3f} "
+        print(f"{labels[m]:<30} {med:13.2f} {med / base:13.3f} {statistics.median(late(d) for d in runs[m]):12.0f} "
               f"{statistics.median(graph_cpu(d) for d in runs[m]):11.1f} "
               f"{statistics.median(bridge_cpu(d) for d in runs[m]):12.1f}  [{', '.join(f'{x:.2f}' for x in f)}]")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
