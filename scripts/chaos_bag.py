@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from cinecopter_ros.mission.executor import APPROACH_DISTANCE
+from cinecopter_ros.mission.summary import camera_motion
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 from cinecopter_ros.viz.flight_data import _read_plan
 from cinecopter_ros.viz.metrics import angle_between, corridor_margins, legs_at, optical_axes
@@ -25,6 +26,8 @@ DIAGNOSTICS_PERIOD_S = 0.1  # the simulator's /diagnostics period (config/simula
 TOPICS = ("/drone/ground_truth", "/drone/odom", "/mission/flat_setpoint", "/flight_plan/active", "/trajectory/active",
           "/diagnostics", "/camera/reference", "/camera/pose", "/attitude/reference", "/trajectory/status")
 GAP_S = 0.05  # a hole in the 100 Hz reference stream longer than this is a loss of references
+CAMERA_RATE_DEG_S = 20.0  # the bound on the norm of the camera's angular rate (contract §1)
+REJOIN_WINDOW_S = 3.0  # s after a restarted camera controller's first reference that its camera is judged
 
 
 def read_bag(path: Path) -> dict:
@@ -171,6 +174,18 @@ def _rejoin(bag: dict, kill, restart_log: str, violations: list) -> dict:
                 o = pose.pose.orientation
                 q_cam = np.array([[o.x, o.y, o.z, o.w]])
                 out["camera_jump_deg"] = float(np.degrees(angle_between(optical_axes(q_ref), optical_axes(q_cam))[0]))
+            # the camera that films from the kill to 3 s after the first reference heard: the jump a viewer sees,
+            # also where the references the bag holds do not show it (its recorder matched the restarted node later
+            # than the simulator did)
+            flown = [(t, m) for t, m in poses if kill.killed_sim_s <= t <= t0 + REJOIN_WINDOW_S]
+            if len(flown) > 2:
+                q = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w]
+                              for _, m in flown])
+                _, rate, _, _ = camera_motion([t for t, _ in flown], q)
+                out["camera_rate_at_rejoin_deg_s"] = float(np.degrees(rate.max())) if rate.size else 0.0
+                if out["camera_rate_at_rejoin_deg_s"] > CAMERA_RATE_DEG_S:
+                    violations.append(f"the camera turned at {out['camera_rate_at_rejoin_deg_s']:.1f} deg/s around "
+                                      f"the camera controller's restart (limit {CAMERA_RATE_DEG_S:g})")
         elif end - after > 20.0:
             out["rejoined"] = False
     if out["rejoined"] is False:

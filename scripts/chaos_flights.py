@@ -327,7 +327,8 @@ def table(results: list[FlightResult]) -> str:
                  f"lowest altitude {worst('min_altitude_m', min):.3f} m (limit {MIN_ALTITUDE_M}), "
                  f"slowest hover failsafe {worst('hover_after_s'):.3f} s (limit {HOVER_WITHIN_S} "
                  f"+ {DIAGNOSTICS_PERIOD_S} s resolution), largest camera jump at resumption "
-                 f"{worst('camera_jump_deg'):.2f} deg")
+                 f"{worst('camera_jump_deg'):.2f} deg, fastest camera around a camera controller's restart "
+                 f"{worst('camera_rate_at_rejoin_deg_s'):.1f} deg/s")
     calls: dict = {}
     for r in results:
         for k, v in r.second_client.items():

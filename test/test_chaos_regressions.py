@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from conftest import ROOT
@@ -108,3 +109,74 @@ def test_chaos_check_judges_an_approach_leg_on_its_reference_not_on_the_first_le
     _mission_then_approach_bag(tmp_path / "off.mcap", off_approach_m=1.0)
     figures, violations = check_flight(tmp_path / "off.mcap", kill)
     assert any("left the corridor by 1.0" in v for v in violations), violations
+
+
+def _camera_restart_bag(path, swing_deg: float):
+    """Example 1's reference stream with a camera controller killed at 5 s and back at 7 s: the camera that films
+    held, then, before the first reference the bag holds (8 s: its recorder matched the restarted node late),
+    turned by ``swing_deg`` in one 20 ms pose step (what flight 314 of a 100-flight run did: 8 deg, 400 deg/s)."""
+    from geometry_msgs.msg import Point, PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from cinecopter_msgs.msg import CameraReference, FlatSetpoint
+    from cinecopter_ros.bag.writer import BagWriter
+    from cinecopter_ros.ros.flightplan_msgs import plan_to_msg
+    from cinecopter_ros.ros.trajectory_msgs import trajectory_to_msg
+
+    text = (ROOT / "config" / "plans" / "example1.yaml").read_text()
+    result = parse_and_validate(text)
+    traj = plan_with("bspline", result.prepared).trajectory
+    w = BagWriter(path)
+    kinds = (("/flight_plan/active", "cinecopter_msgs/msg/FlightPlan"), ("/trajectory/active", "cinecopter_msgs/msg/Trajectory"),
+             ("/mission/flat_setpoint", "cinecopter_msgs/msg/FlatSetpoint"), ("/drone/ground_truth", "nav_msgs/msg/Odometry"),
+             ("/camera/reference", "cinecopter_msgs/msg/CameraReference"), ("/camera/pose", "geometry_msgs/msg/PoseStamped"))
+    topics = {name: w.add_topic(name, kind) for name, kind in kinds}
+    w.write(topics["/flight_plan/active"], serialize_message(plan_to_msg(result, "plan-0001", text)), 0)
+    w.write(topics["/trajectory/active"], serialize_message(trajectory_to_msg(traj, "plan-0001")), 0)
+    for k, t in enumerate(np.arange(0.0, 12.0, 0.01)):
+        ns = int(round(t * 1e9))
+        p = traj.evaluate(min(t, traj.duration))
+        sp = FlatSetpoint(plan_id="plan-0001", trajectory_time=float(t), position=Point(x=p[0], y=p[1], z=p[2]))
+        sp.header.stamp.sec, sp.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        w.write(topics["/mission/flat_setpoint"], serialize_message(sp), ns)
+        yaw = math.radians(-swing_deg) if t >= 7.9 else 0.0  # the swing, in the pose step of 7.90 s
+        q = Rotation.from_euler("ZYX", [yaw, 0.0, 0.0]).as_quat()
+        if not 5.0 <= t < 8.0:
+            ref = CameraReference()
+            ref.header.stamp = sp.header.stamp
+            ref.orientation.x, ref.orientation.y, ref.orientation.z, ref.orientation.w = map(float, q)
+            w.write(topics["/camera/reference"], serialize_message(ref), ns)
+        if k % 2 == 0:
+            od = Odometry()
+            od.header.stamp = sp.header.stamp
+            od.pose.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+            od.pose.pose.orientation.w = 1.0
+            w.write(topics["/drone/ground_truth"], serialize_message(od), ns)
+            pose = PoseStamped()
+            pose.header.stamp = sp.header.stamp
+            pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = \
+                map(float, q)
+            w.write(topics["/camera/pose"], serialize_message(pose), ns)
+    w.close()
+
+
+def test_chaos_check_judges_the_flown_camera_around_a_camera_controller_restart(tmp_path):
+    """The check compared only the first reference the bag holds after the restart with the camera there: 1.43 deg,
+    while the camera had swung 8 deg in one pose step before it (flight 314); it now measures the flown camera's
+    rate from the kill to 3 s after that reference."""
+    import sys
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from chaos_bag import check_flight
+    from chaos_flights import Kill
+
+    kill = Kill("camera_controller", 5.0, 2.0, killed_sim_s=5.0, restarted_sim_s=7.0, restarted=True)
+    _camera_restart_bag(tmp_path / "swing.mcap", 8.0)
+    figures, violations = check_flight(tmp_path / "swing.mcap", kill)
+    assert figures["camera_jump_deg"] < 0.01  # what the first reference alone says
+    assert figures["camera_rate_at_rejoin_deg_s"] == pytest.approx(400.0, rel=0.01)
+    assert any("the camera turned at 400.0 deg/s" in v for v in violations), violations
+    _camera_restart_bag(tmp_path / "still.mcap", 0.0)
+    figures, violations = check_flight(tmp_path / "still.mcap", kill)
+    assert figures["camera_rate_at_rejoin_deg_s"] < 0.01
+    assert not [v for v in violations if "camera" in v], violations

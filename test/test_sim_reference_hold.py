@@ -44,3 +44,37 @@ def test_a_late_reference_is_carried_forward_at_its_rate(drone):
           f"(reference 15 deg/s)")
     assert carried.max() < 15.0 * 1.05
     assert held.max() > 15.0 * 1.8  # what the carry-forward removes
+
+
+@pytest.mark.parametrize("drone", ["bebop2", "anafi"])
+def test_without_camera_references_the_camera_turns_with_the_drone(drone):
+    """The camera controller gone (a node killed mid-flight), the autopilot flies the setpoint's heading after its
+    0.5 s wait: the camera turns with the drone instead of holding its world orientation until the electronic
+    gimbal's 60 deg cone drags it in jumps (up to 400 deg/s in a chaos flight whose controller came back 8 s later)."""
+    sim = Simulator.from_dict(load_profile(drone).physical, home=(0.0, 0.0, 3.0))
+    yaw_rate = math.radians(10.0)
+    cams, rel = [], []
+    for k in range(1000):
+        t = sim.time
+        sim.autopilot.submit_flat_setpoint(FlatSetpoint.hover([0.0, 0.0, 3.0]), t)
+        if t < 1.0:  # the camera controller is there: the camera looks 10 deg down along the start heading
+            sim.set_camera_reference(zyx_matrix(0.0, math.radians(10.0), 0.0), None, t)
+            sim.autopilot.submit_camera_heading(0.0, 0.0, 0.0, t)
+            sim.autopilot.submit_setpoint_heading(0.0, 0.0, t)
+        else:  # then only the executor's heading, turning at 10 deg/s (to 80 deg)
+            h = min(yaw_rate * (t - 1.0), math.radians(80.0))
+            sim.autopilot.submit_setpoint_heading(h, yaw_rate if h < math.radians(80.0) else 0.0, t)
+        sim.step(DT)
+        cams.append(sim.camera_rotation.copy())
+        body = Rotation.from_matrix(sim.state.rotation).as_euler("ZYX")[0]
+        rel.append(math.degrees(Rotation.from_matrix(sim.camera_rotation).as_euler("ZYX")[0] - body))
+    r = Rotation.from_matrix(np.array(cams))
+    rate = np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT)
+    yaw = np.degrees(r.as_euler("ZYX")[:, 0])
+    print(f"{drone}: camera yaw {yaw[-1]:.1f} deg at the end, max rate {rate[100:].max():.2f} deg/s, camera - body "
+          f"yaw {min(rel[150:]):.2f} .. {max(rel[150:]):.2f} deg")
+    assert yaw[-1] > 75.0  # it turned with the drone
+    assert rate[100:].max() < 20.0
+    # near the body's yaw, as when the references stopped (the body lags the heading it flies by about a degree),
+    # far inside the electronic gimbal's 60 deg cone; held in the world instead, it would reach the cone
+    assert max(abs(x) for x in rel[150:]) < 5.0

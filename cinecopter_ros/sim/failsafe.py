@@ -128,7 +128,7 @@ class HeadingSelector:
     (a trapezoidal profile, so the yaw feedforward has no steps) until it has caught up, then locks again.
     """
 
-    def __init__(self, camera_timeout: float = 0.5, max_rate: float = math.radians(30.0),
+    def __init__(self, camera_timeout: float = 0.5, max_rate: float = math.radians(18.0),
                  max_acceleration: float = math.radians(60.0)):
         self.camera_timeout = float(camera_timeout)
         self.max_rate = float(max_rate)
@@ -176,7 +176,11 @@ class HeadingSelector:
         want = math.copysign(min(self.max_rate, math.sqrt(2 * self.max_acc * abs(err))), err)
         dv = max(-self.max_acc * dt, min(self.max_acc * dt, want - rel_rate))
         rel_rate += dv
-        self.rate = rate + rel_rate
+        # the absolute rate within max_rate too (or the source's own, if faster): a camera that turns with the drone
+        # (no camera references) turns at most that fast, however far behind the source the drone is
+        bound = max(self.max_rate, abs(rate))
+        self.rate = max(-bound, min(bound, rate + rel_rate))
+        rel_rate = self.rate - rate
         self.heading = wrap_angle(self.heading + self.rate * dt)
         if abs(wrap_angle(target - self.heading)) < 1e-3 and abs(rel_rate) < self.max_acc * dt * 1.5:
             self.locked = True

@@ -21,7 +21,7 @@ from cinecopter_ros.sim.estimator import LatencyKalman
 from cinecopter_ros.sim.failsafe import HOVER_NO_FIX, HeadingSelector, SetpointGuard
 from cinecopter_ros.sim.mismatch import Mismatch
 from cinecopter_ros.sim.sensing import SensorSpec, Sensors
-from cinecopter_ros.sim.gimbal import JOINT_NAMES, Zoom, make_gimbal, zyx_matrix
+from cinecopter_ros.sim.gimbal import JOINT_NAMES, Zoom, make_gimbal, rot_z, zyx_matrix
 from cinecopter_ros.sim.integrator import substeps_for
 from cinecopter_ros.sim.params import G, QuadrotorParams
 from cinecopter_ros.sim.quadrotor import (I_POS, I_QUAT, I_RATE, I_VEL, QuadState, Quadrotor, SimulationDiverged,
@@ -53,7 +53,7 @@ class Autopilot:
     where it holds."""
 
     def __init__(self, params: QuadrotorParams, config: dict | None = None, stale_timeout: float = 0.5,
-                 heading_slew_rate: float = math.radians(30.0), fix_timeout: float = math.inf):
+                 heading_slew_rate: float = math.radians(18.0), fix_timeout: float = math.inf):
         self.controller = FlightController(params, config)
         self.guard = SetpointGuard(stale_timeout=stale_timeout)
         self.heading = HeadingSelector(camera_timeout=stale_timeout, max_rate=heading_slew_rate)
@@ -134,6 +134,8 @@ class Simulator:
         self.camera_offset = np.asarray((params.extra.get("camera", {}) or {}).get("offset", [0.0, 0.0, 0.0]), float)
         self._cam_ref = None
         self._cam_rate = None  # (angular velocity in map rad/s, stamp s) of the reference, when given
+        self._cam_ref_time = 0.0  # sim time the last camera reference came
+        self._stale_yaw = None  # body yaw when the camera references stopped (see step)
         self._zoom_ref = self.zoom.value
         # until the first camera reference the camera keeps the start pitch and roll and follows the heading
         self.camera_start = tuple(float(a) for a in camera)
@@ -170,7 +172,7 @@ class Simulator:
             o = matrix_from_xyzw(o)
         elif o.shape != (3, 3) or not all_finite(o):
             raise ValueError("camera reference: must be a quaternion (x, y, z, w) or a 3x3 rotation")
-        self._cam_ref = o
+        self._cam_ref, self._cam_ref_time, self._stale_yaw = o, self.time, None
         w = None if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
         self._cam_rate = (w, float(stamp)) if w is not None and stamp is not None and all_finite(w) else None
         if zoom is not None and math.isfinite(zoom):
@@ -213,6 +215,15 @@ class Simulator:
         if self._cam_rate is not None:
             w, stamp = self._cam_rate
             ref = matrix_from_rotation_vector(w * min(max(self.time - stamp, 0.0), self.MAX_REFERENCE_HOLD)) @ ref
+        if self._cam_ref is not None and self.time - self._cam_ref_time > self.autopilot.heading.camera_timeout:
+            # No camera reference for as long as the autopilot waits before it flies the setpoint's heading instead:
+            # the camera turns with the heading the drone flies (the autopilot's, rate-limited) from then on. Held
+            # still in the world, it would meet the electronic gimbal's cone as the drone turns away and be dragged
+            # by it in jumps (up to 400 deg/s when a chaos flight's camera controller came back 8 s later).
+            yaw = self.autopilot.heading.heading if self.autopilot.heading.heading is not None else zyx_angles(R)[0]
+            if self._stale_yaw is None:
+                self._stale_yaw = yaw
+            ref = rot_z(yaw - self._stale_yaw) @ ref
         self.camera_rotation = self.gimbal.update(R, ref, period)
         self.zoom.update(self._zoom_ref, period)
         self.last = out
