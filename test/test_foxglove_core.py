@@ -56,11 +56,17 @@ def test_every_frame_is_sent_or_counted_and_a_stalled_client_blocks_nothing():
         s = live.stats()["/chatter"]
         print(f"{n} frames put in {put_s:.3f} s: {s['forwarded']} sent, {s['dropped']} dropped")
         assert s["forwarded"] + s["dropped"] == n and s["forwarded"] > 0
-        # the reading client got frames, in order, decodable with the advertised schema
+        # then at a pace the server keeps up with (a burst into a 4-frame queue may leave it only a handful, 8 in
+        # one run): the reading client gets them while the stalled one still blocks nothing, in order, decodable
+        for i in range(n, n + 50):
+            forward(payload, i)
+            time.sleep(0.005)
+        assert wait(lambda: len(live.queue) == 0, timeout=20)
         reader.pump(2.0)
         got = [t for t, _ in reader.messages[sub]]
-        assert len(got) >= 10 and got == sorted(got)
-        assert reader.decode(sub, reader.messages[sub][0][1]).data == "x" * 200
+        print(f"paced: {len([t for t in got if t >= n])} of 50 frames received")
+        assert got == sorted(got) and len([t for t in got if t >= n]) >= 25, got[-60:]
+        assert reader.decode(sub, reader.messages[sub][-1][1]).data == "x" * 200
         stalled.ws.socket.close()
         reader.close()
     finally:
