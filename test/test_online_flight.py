@@ -315,8 +315,10 @@ def test_live_amendments_refused_on_the_flown_part_and_spliced_on_the_future(gra
     h = np.unwrap([m.heading for m in hm])
     th = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in hm])
     np.savez(graph.tmp / "amendment_headings.npz", t=th, h=h, setpoint_t=a["t"])
-    k = int(np.argmax(np.abs(np.diff(h))))
-    assert np.abs(np.diff(h)).max() <= rate * 0.01 * 1.05, (
+    # per 10 ms period: a heading message the recorder missed makes one difference span two periods
+    steps = np.abs(np.diff(h)) / np.maximum(np.round(np.diff(th) / 0.01), 1.0)
+    k = int(np.argmax(steps))
+    assert steps.max() <= rate * 0.01 * 1.05, (
         f"heading step {np.degrees(h[k + 1] - h[k]):.2f} deg at t = {th[k]:.2f} s (splice at "
         f"{splice.splice_time:.2f} s of trajectory time): " + ", ".join(
             f"{th[i]:.2f} {np.degrees(h[i]):.2f}" for i in range(max(0, k - 3), min(len(h), k + 4))))
