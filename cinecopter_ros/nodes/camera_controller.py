@@ -208,20 +208,18 @@ class CameraControllerNode(Node):
             # published: the executor takes this mission's first reference as "the camera controller runs the
             # shot" and holds the trajectory at its start until it comes (a hold reference would let it start under
             # a camera that jumps once the references flow).
-            why = ("its camera references" if controller is None else
-                   "the first /camera/pose" if self.camera_pose is None else self._camera_deaf())
+            why = "its camera references" if controller is None else self._camera_unknown_or_deaf()
             if why:
                 self._report(f"start:{msg.plan_id}:{why}", f"plan {msg.plan_id}: shot start held until {why} "
                              "(the pre-roll starts from the actual camera)")
                 return
         elif controller is not None and self.started_key != self.controller_key and (
-                self.camera_pose is None or self._camera_deaf()):
+                why := self._camera_unknown_or_deaf()):
             # Mid-flight (a node restarted while discovery is slow): resuming needs the camera that films, or the
             # first reference is the plan's, wherever the camera is (an 18.9 deg jump in a chaos flight), and it
             # must hear the references, or it meets them only once its subscriptions match, already turned away
             # from where it held (1.6 and 4.4 deg jumps in chaos flights 205 and 221); held meanwhile, the gimbal
             # keeping its last reference
-            why = "the first /camera/pose" if self.camera_pose is None else self._camera_deaf()
             self._report(f"resume:{msg.plan_id}:{why}", f"plan {msg.plan_id}: references held until {why} "
                          "(they resume from the actual camera)")
             controller = None
@@ -263,6 +261,10 @@ class CameraControllerNode(Node):
         if self.hold_orientation is None and self.camera_pose is not None:
             self.hold_orientation = xyzw_from_matrix(self.camera_pose[1])
         self.publish_hold(msg.header.stamp, self.hold_heading, self.hold_orientation)
+
+    def _camera_unknown_or_deaf(self) -> str:
+        """What the references wait for before they start or resume from the actual camera, '' when nothing."""
+        return "the first /camera/pose" if self.camera_pose is None else self._camera_deaf()
 
     def _camera_deaf(self) -> str:
         """What keeps the camera from hearing the references, '' when nothing does: the node that films (the
