@@ -26,6 +26,7 @@ DIAGNOSTICS_PERIOD_S = 0.1  # the simulator's /diagnostics period (config/simula
 TOPICS = ("/drone/ground_truth", "/drone/odom", "/mission/flat_setpoint", "/flight_plan/active", "/trajectory/active",
           "/diagnostics", "/camera/reference", "/camera/pose", "/attitude/reference", "/trajectory/status")
 GAP_S = 0.05  # a hole in the 100 Hz reference stream longer than this is a loss of references
+CAMERA_RATE_LIMIT_DEG_S = 20.0  # the camera's rate bound (the profiles' camera_rate_deg_s), a resumption included
 REJOIN_WINDOW_S = 3.0  # s after a restarted camera controller's first reference that its camera is judged
 
 
@@ -181,8 +182,10 @@ def _rejoin(bag: dict, kill, restart_log: str, violations: list) -> dict:
                 q = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w]
                               for _, m in flown])
                 _, rate, _, _ = camera_motion([t for t, _ in flown], q)
-                # a figure, not yet a violation: transients up to ~30 deg/s remain at a restart (docs/reliability.md)
                 out["camera_rate_at_rejoin_deg_s"] = float(np.degrees(rate.max())) if rate.size else 0.0
+                if out["camera_rate_at_rejoin_deg_s"] > CAMERA_RATE_LIMIT_DEG_S:
+                    violations.append(f"the flown camera turned at {out['camera_rate_at_rejoin_deg_s']:.1f} deg/s "
+                                      f"around the camera controller's {kill.fault} (> {CAMERA_RATE_LIMIT_DEG_S})")
         elif end - after > 20.0:
             out["rejoined"] = False
     if out["rejoined"] is False:

@@ -38,6 +38,7 @@ from chaos_bag import (CORRIDOR_TOLERANCE_M, DIAGNOSTICS_PERIOD_S, HOVER_WITHIN_
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANS = ("example1", "panorama", "benchmark1")
+FAULTS = ("kill", "freeze")
 KILLABLE = ("flight_plan_server", "trajectory_planner", "mission_executor", "camera_controller", "attitude_fusion")
 
 
@@ -48,8 +49,9 @@ class Kill:
     delay_s: float
     killed_sim_s: float = math.nan  # simulation time of the kill (latest reference stamp seen)
     restarted_sim_s: float = math.nan
-    restarted: bool = False
+    restarted: bool = False  # restarted, or resumed (a freeze)
     note: str = ""
+    fault: str = "kill"  # "kill": SIGKILL, restarted after delay_s; "freeze": SIGSTOP for delay_s, then SIGCONT
 
 
 @dataclass
@@ -114,6 +116,20 @@ class Restarter:
         self.started.append(proc)
         (self.run_dir / f"{name}.pid").write_text(f"{proc.pid}\n")
         return ""
+
+    def freeze(self, name: str, seconds: float, fly: subprocess.Popen) -> str:
+        """Stop the node's processes for ``seconds`` (a stall: swapped out, a debugger, a slow disk), then let them
+        go on where they were, their sockets' queues full of what they missed."""
+        pid = _pid(self.run_dir, name)
+        if pid is None:
+            return f"{name} not running"
+        try:
+            os.killpg(pid, signal.SIGSTOP)
+        except ProcessLookupError:
+            return f"{name} exited before the freeze"
+        time.sleep(seconds)
+        os.killpg(pid, signal.SIGCONT)
+        return "" if fly.poll() is None else "fly had ended during the freeze"
 
     def cleanup(self) -> None:
         """Stop what this harness started if fly did not (it stops nodes by their PID files)."""
@@ -233,13 +249,19 @@ def expected_duration(plan: str) -> float:
 
 
 def fly_one(seed: int, out_dir: Path, real_time_factor: float = 1.0, timeout: float = 300.0,
-            node: str | None = None, plan: str | None = None) -> FlightResult:
+            node: str | None = None, plan: str | None = None, fault: str = "kill") -> FlightResult:
+    """One chaos flight; ``fault``: "kill", "freeze" or "mixed" (a third of the seeds freeze, drawn apart so
+    that a seed's plan, victim, instant and second client are the same whatever the fault)."""
     rng = random.Random(seed)
     plan = plan or rng.choice(PLANS)
     victim = node or rng.choice(KILLABLE)
+    if fault == "mixed":
+        fault = "freeze" if random.Random(seed * 7919 + 1).random() < 1 / 3 else "kill"
+    if fault not in FAULTS:
+        raise ValueError(f"fault: expected one of {', '.join(FAULTS)} or mixed, got {fault!r}")
     # in the first half of the flight, so that the restarted node has time to rejoin before the mission ends
     kill = Kill(victim, at_trajectory_time=rng.uniform(0.5, 0.5 * expected_duration(plan)),
-                delay_s=rng.uniform(0.2, 3.0))
+                delay_s=rng.uniform(0.2, 3.0), fault=fault)
     result = FlightResult(seed, plan, kill)
     flight_dir = out_dir / f"flight-{seed:04d}"
     flight_dir.mkdir(parents=True, exist_ok=True)
@@ -267,8 +289,8 @@ def fly_one(seed: int, out_dir: Path, real_time_factor: float = 1.0, timeout: fl
                 kill.killed_sim_s = client.sim_time
                 # the restart waits in a thread so that this client keeps spinning (and calling) meanwhile
                 box: dict = {}
-                worker = threading.Thread(target=lambda: box.update(
-                    note=restarter.kill_and_restart(victim, kill.delay_s, fly)))
+                act = restarter.freeze if kill.fault == "freeze" else restarter.kill_and_restart
+                worker = threading.Thread(target=lambda: box.update(note=act(victim, kill.delay_s, fly)))
                 worker.start()
                 while worker.is_alive():
                     client.spin(0.05)
@@ -296,7 +318,8 @@ def fly_one(seed: int, out_dir: Path, real_time_factor: float = 1.0, timeout: fl
         kill.note = "the flight ended before the kill instant"
     if bag.exists():
         log = (run_dir / f"{victim}.log").read_text(errors="replace").rsplit("--- chaos:", 1)[-1]
-        result.figures, result.violations = check_flight(bag, kill, log if kill.restarted else "")
+        restarted = kill.restarted and kill.fault == "kill"
+        result.figures, result.violations = check_flight(bag, kill, log if restarted else "")
     else:
         result.violations.append("no bag")
     if result.exit_code not in (0, 4) or not result.message:
@@ -350,6 +373,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="bags and logs (default: a temporary directory)")
     ap.add_argument("--json", type=Path, default=None, help="write every flight's figures to this file")
     ap.add_argument("--node", choices=KILLABLE, default=None, help="always kill this node (default: a random one)")
+    ap.add_argument("--fault", choices=FAULTS + ("mixed",), default="kill",
+                    help="kill and restart the node, freeze it (SIGSTOP, then SIGCONT), or a third of them frozen")
     args = ap.parse_args(argv)
     if args.table_from:
         docs = json.loads(args.table_from.read_text())
@@ -359,9 +384,10 @@ def main(argv=None) -> int:
     print(f"chaos flights in {out} (load average {os.getloadavg()[0]:.1f})", flush=True)
     results = []
     for k in range(args.flights):
-        r = fly_one(args.seed + k, out, args.real_time_factor, node=args.node)
+        r = fly_one(args.seed + k, out, args.real_time_factor, node=args.node, fault=args.fault)
         results.append(r)
-        print(f"[{k + 1}/{args.flights}] seed {r.seed} {r.plan}: killed {r.kill.node} at t={r.kill.at_trajectory_time:.1f} s "
+        verb = "froze" if r.kill.fault == "freeze" else "killed"
+        print(f"[{k + 1}/{args.flights}] seed {r.seed} {r.plan}: {verb} {r.kill.node} at t={r.kill.at_trajectory_time:.1f} s "
               f"(+{r.kill.delay_s:.1f} s, {r.kill.note or 'restarted'}) -> {r.outcome}: {r.message[:70]}; "
               f"{', '.join(f'{k2} {v:.3g}' for k2, v in r.figures.items() if isinstance(v, float))}"
               + (f"; VIOLATIONS: {r.violations}" if r.violations else ""), flush=True)

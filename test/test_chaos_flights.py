@@ -56,3 +56,20 @@ def test_chaos_flight_camera_killed_rejoins_without_a_jump(tmp_path):
     if r.figures["rejoined"] is not None:  # None: the flight ended while the node was still starting
         assert r.figures["camera_jump_deg"] < 1.0, r.figures
     assert late_after(tmp_path / "flight-0011" / "flight.mcap", r.kill.killed_sim_s) >= 40  # both camera topics
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("rtf", [1.0, 0.0], ids=["real-time", "lockstep"])
+def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
+    """The camera controller stopped (SIGSTOP) for 1.8 s and let go on: its queues full of old setpoints, it
+    catches up in trajectory time, far from where the gimbal held; the autopilot rejoins its references at a
+    bounded rate. In lockstep the simulator stops waiting for it after 1 s of wall time: a 1.5 s stall there flew a
+    133 deg/s jump of the filmed camera before (a CI run's 138 deg/s in the windy ANAFI flight)."""
+    r = fly_one(11, tmp_path, real_time_factor=rtf, node="camera_controller", plan="example1", fault="freeze")
+    assert r.kill.fault == "freeze" and r.kill.restarted, r.kill
+    assert not r.violations, r.violations
+    assert r.exit_code == 0, r.message
+    assert r.figures["rejoined"] is True
+    print(f"camera frozen {r.kill.delay_s:.2f} s: flown camera rate around the resumption "
+          f"{r.figures['camera_rate_at_rejoin_deg_s']:.2f} deg/s")
+    assert r.figures["camera_rate_at_rejoin_deg_s"] <= 20.0

@@ -175,6 +175,7 @@ def test_chaos_check_judges_the_flown_camera_around_a_camera_controller_restart(
     figures, violations = check_flight(tmp_path / "swing.mcap", kill)
     assert figures["camera_jump_deg"] < 0.01  # what the first reference alone says
     assert figures["camera_rate_at_rejoin_deg_s"] == pytest.approx(400.0, rel=0.01)
+    assert [v for v in violations if "400.0 deg/s around the camera controller's kill" in v], violations
     _camera_restart_bag(tmp_path / "still.mcap", 0.0)
     figures, violations = check_flight(tmp_path / "still.mcap", kill)
     assert figures["camera_rate_at_rejoin_deg_s"] < 0.01

@@ -202,9 +202,9 @@ def test_fly_starts_the_recorder_and_the_nodes_of_graph_yaml(tmp_path):
 
 @pytest.mark.graph
 def test_in_lockstep_a_stalled_planner_holds_the_clock_instead_of_flying_the_tail(tmp_path):
-    """The planner stopped (SIGSTOP) for 12 s of wall time once the mission started: the simulated clock waits at the committed end
-    (the executor holds its setpoint, the lockstep holds the clock) and the whole plan is flown, no provisional tail,
-    every waypoint passed at speed."""
+    """The planner stopped (SIGSTOP) once the mission started, until 1 s after the drone met the committed end: the
+    simulated clock waits there (the executor holds its setpoint, the lockstep holds the clock) and the whole plan is
+    flown, no provisional tail, every waypoint passed at speed."""
     import signal
     import time
 
@@ -227,7 +227,12 @@ def test_in_lockstep_a_stalled_planner_holds_the_clock_instead_of_flying_the_tai
             if log.exists() and "mission plan-0001: preroll" in log.read_text():
                 stopped = int((run / "trajectory_planner.pid").read_text())
                 os.kill(stopped, signal.SIGSTOP)
-                time.sleep(12.0)  # below the DDS lease: a planner silent longer counts as gone
+                # until the drone meets the committed end (a fixed 12 s missed it on a loaded machine), at most 15 s:
+                # below the DDS lease, a planner silent longer counts as gone
+                until = time.monotonic() + 15.0
+                while time.monotonic() < until and "waiting for the planner" not in log.read_text():
+                    time.sleep(0.1)
+                time.sleep(1.0)
                 os.kill(stopped, signal.SIGCONT)
                 break
             time.sleep(0.05)

@@ -78,3 +78,79 @@ def test_without_camera_references_the_camera_turns_with_the_drone(drone):
     # near the body's yaw, as when the references stopped (the body lags the heading it flies by about a degree),
     # far inside the electronic gimbal's 60 deg cone; held in the world instead, it would reach the cone
     assert max(abs(x) for x in rel[150:]) < 5.0
+
+
+PAN_END = 4.0
+
+
+def _interrupted(drone: str, gap: float) -> tuple[np.ndarray, np.ndarray, Simulator]:
+    """References turning at 11 deg/s (yaw) and 6 deg/s (pitch) until 4 s, interrupted ``gap`` s from t = 1 s and resumed
+    where their schedule is then (a stalled camera controller catches up on the setpoints' clock)."""
+    sim = Simulator.from_dict(load_profile(drone).physical, home=(0.0, 0.0, 3.0))
+    yaw_rate, pitch_rate = math.radians(11.0), math.radians(6.0)
+
+    def pan(t):
+        s = min(t, PAN_END)
+        moving = t < PAN_END
+        return zyx_matrix(yaw_rate * s, pitch_rate * s, 0.0), (yaw_rate * moving, pitch_rate * moving)
+
+    cams, err = [], []
+    for k in range(1000):
+        t = sim.time
+        sim.autopilot.submit_flat_setpoint(FlatSetpoint.hover([0.0, 0.0, 3.0]), t)
+        sim.autopilot.submit_setpoint_heading(0.0, 0.0, t)
+        R, w = pan(t)
+        if not 1.0 <= t < 1.0 + gap:
+            sim.set_camera_reference(R, None, t, R @ np.array([0.0, w[1], 0.0]) + [0.0, 0.0, w[0]])
+            sim.autopilot.submit_camera_heading(yaw_rate * min(t, PAN_END), w[0], 0.0, t)
+        sim.step(DT)
+        cams.append(sim.camera_rotation.copy())
+        Rn = pan(sim.time)[0]
+        err.append(math.degrees(Rotation.from_matrix(Rn.T @ sim.camera_rotation).magnitude()))
+    r = Rotation.from_matrix(np.array(cams))
+    return np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT), np.array(err), sim
+
+
+@pytest.mark.parametrize("drone", ["bebop2", "anafi"])
+def test_references_back_after_an_interruption_are_rejoined_at_the_bounded_rate(drone):
+    """A camera controller stalled 1.5 s (SIGSTOP in a lockstep graph: the simulator stops waiting for it after 1 s
+    of wall time) resumes far (> 20 deg) from what the gimbal held, turned with the heading flown; the gimbal turns
+    to it at <= 15 deg/s instead of jumping (133 deg/s between two camera poses in such a flight) and then follows it
+    exactly. The ANAFI's camera yaw is its body's within 5 deg: its body, rejoining the camera's heading at 18 deg/s
+    and overshooting, drags it a little faster."""
+    rate, err, sim = _interrupted(drone, 1.5)
+    back = int(round(2.5 / DT))
+    k = back + int(np.argmax(err[back:] < 0.05))
+    print(f"{drone}: flown camera rate max {rate.max():.2f} deg/s; {err[back]:.1f} deg behind at the resumption, "
+          f"caught up {(k - back) * DT:.2f} s later; rejoins {sim.camera_reference.rejoins}")
+    assert err[back] > 20.0  # the references did resume far from what the gimbal held
+    assert rate[back - 5:].max() <= (15.0 * (1 + 1e-9) if drone == "bebop2" else 20.0)
+    assert err[-50:].max() < 0.05 and k - back < 400  # caught up, then follows
+    assert sim.camera_reference.rejoins == 1 and sim.camera_reference.state == "following"
+
+
+def test_gimbal_reference_states_and_what_counts_as_an_interruption():
+    from cinecopter_ros.sim.gimbal_reference import GimbalReference
+    g = GimbalReference(hold=0.1, timeout=0.5)
+    start = zyx_matrix(0.3, 0.0, 0.0)
+    assert np.allclose(g.update(0.0, DT, 0.0, start), start) and g.state == "start"
+    first = zyx_matrix(1.0, 0.2, 0.0)  # the first reference of all is followed at once
+    g.submit(first, 0.01)
+    assert np.allclose(g.update(0.02, DT, 0.0, start), first) and g.state == "following"
+    g.submit(first, 0.1)  # 0.08 s late: within the hold, no interruption
+    assert np.allclose(g.update(0.11, DT, 0.0, start), first) and g.rejoins == 0
+    assert np.allclose(g.update(0.3, DT, 0.0, start), first) and g.state == "held"
+    g.update(0.7, DT, 0.0, start)
+    turned = g.update(0.71, DT, 0.2, start)  # stale: turns with the heading flown from then on
+    assert g.state == "turning with the heading"
+    assert Rotation.from_matrix(first.T @ turned).magnitude() == pytest.approx(0.2, abs=1e-9)
+    g.submit(first, 0.72)  # back: rejoined, not jumped to
+    out = g.update(0.73, DT, 0.2, start)
+    assert g.rejoins == 1 and g.state == "rejoining"
+    assert Rotation.from_matrix(turned.T @ out).magnitude() <= math.radians(18.0) * DT + 1e-12
+    for k in range(200):  # caught up: follows it again
+        g.submit(first, 0.74 + k * DT)
+        out = g.update(0.74 + k * DT, DT, 0.2, start)
+    assert g.state == "following" and np.allclose(out, first) and g.rejoins == 1
+    with pytest.raises(ValueError, match="hold <= timeout"):
+        GimbalReference(hold=1.0, timeout=0.5)

@@ -508,6 +508,8 @@ class MissionExecutorNode(Node):
             if wait and mission is not None and self._awaits_planner(mission, now):
                 wall = time.monotonic()
                 self.withheld = ([(now, stamp)], wall, wall)
+                self.get_logger().info(f"mission {mission.plan_id}: at the committed end ({now:.2f} s): waiting for "
+                                       f"the planner (at most {self.planner_wait:.0f} s of wall time)")
                 return
             if mission is None:
                 ref, plan_id = self.hold, self.hold_plan_id

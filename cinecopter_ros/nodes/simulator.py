@@ -277,6 +277,8 @@ class SimulatorNode(Node):
                       "fix_age": f"{out.fix_age:.3f}"}
             values.update({f"max_{k}": f"{v:.6f}" for k, v in self.worst.items()})
             values["last_rejected_reference"] = self.last_rejection
+            link = self.sim.camera_reference
+            values["camera_reference"], values["camera_rejoins"] = link.state, str(link.rejoins)
             late = self.pacing.late_periods
             values["late_periods"] = str(sum(late.values()))
             values.update({f"late_periods:{t}": str(n) for t, n in sorted(late.items())})

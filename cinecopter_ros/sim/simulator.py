@@ -21,14 +21,15 @@ from cinecopter_ros.sim.estimator import LatencyKalman
 from cinecopter_ros.sim.failsafe import HOVER_NO_FIX, HeadingSelector, SetpointGuard
 from cinecopter_ros.sim.mismatch import Mismatch
 from cinecopter_ros.sim.sensing import SensorSpec, Sensors
-from cinecopter_ros.sim.gimbal import JOINT_NAMES, Zoom, make_gimbal, rot_z, zyx_matrix
+from cinecopter_ros.sim.gimbal import JOINT_NAMES, Zoom, make_gimbal, zyx_matrix
+from cinecopter_ros.sim.gimbal_reference import GimbalReference
 from cinecopter_ros.sim.integrator import substeps_for
 from cinecopter_ros.sim.params import G, QuadrotorParams
 from cinecopter_ros.sim.quadrotor import (I_POS, I_QUAT, I_RATE, I_VEL, QuadState, Quadrotor, SimulationDiverged,
                                           hover_state_at, matrix_to_quat)
 from cinecopter_ros.sim.wind import WindModel
 from cinecopter_ros.vec3 import all_finite
-from cinecopter_ros.quaternion import matrix_from_rotation_vector, matrix_from_xyzw, xyzw_from_matrix
+from cinecopter_ros.quaternion import matrix_from_xyzw, xyzw_from_matrix
 
 __all__ = ["Autopilot", "AutopilotOutput", "STATIC_TRANSFORMS", "Simulator", "SimulationDiverged", "hover_state_at"]
 
@@ -105,6 +106,9 @@ class Simulator:
     """
 
     MAX_REFERENCE_HOLD = 0.1  # s a camera reference is carried forward at its own rate
+    # below the heading's 18 deg/s: the ANAFI's camera yaw is its body's within 5 deg, and its body overshoots the
+    # heading's slew (21.2 deg/s flown after an interruption at 18 deg/s for both, 19.3 with this)
+    CAMERA_REJOIN_RATE = math.radians(15.0)
 
     def __init__(self, params: QuadrotorParams, home=(0.0, 0.0, 0.0), yaw: float = 0.0, wind: WindModel | None = None,
                  zoom_range=(1.0, 3.0), autopilot_config: dict | None = None, physics_rate_hz: float = 200.0,
@@ -132,10 +136,9 @@ class Simulator:
         zs = params.extra.get("zoom", {}) or {}
         self.zoom = Zoom(zoom_range[0], zoom_range[1], float(zs.get("rate_max", 1.0)), initial=zoom)
         self.camera_offset = np.asarray((params.extra.get("camera", {}) or {}).get("offset", [0.0, 0.0, 0.0]), float)
-        self._cam_ref = None
-        self._cam_rate = None  # (angular velocity in map rad/s, stamp s) of the reference, when given
-        self._cam_ref_time = 0.0  # sim time the last camera reference came
-        self._stale_yaw = None  # body yaw when the camera references stopped (see step)
+        hs = self.autopilot.heading  # the camera link fails over when the heading's does
+        self.camera_reference = GimbalReference(self.MAX_REFERENCE_HOLD, hs.camera_timeout, self.CAMERA_REJOIN_RATE,
+                                                hs.max_acc)
         self._zoom_ref = self.zoom.value
         # until the first camera reference the camera keeps the start pitch and roll and follows the heading
         self.camera_start = tuple(float(a) for a in camera)
@@ -162,9 +165,8 @@ class Simulator:
     def set_camera_reference(self, orientation, zoom: float | None = None, stamp: float | None = None,
                              angular_velocity=None) -> None:
         """Camera orientation reference in the world: a 3x3 matrix or a quaternion (x, y, z, w); optional zoom.
-        With its stamp and angular velocity (in map) the gimbal holds the reference moving at that rate until the
-        next one (at most MAX_REFERENCE_HOLD): a reference that arrives a period late in the lockstep pipeline then
-        costs no hold-and-jump of the camera."""
+        With its stamp and angular velocity (in map) the gimbal carries it forward at that rate until the next one
+        (at most MAX_REFERENCE_HOLD); what it holds without references and how it rejoins them: `GimbalReference`."""
         o = np.asarray(orientation, dtype=float)
         if o.shape == (4,):
             if not all_finite(o) or np.linalg.norm(o) < 1e-9:
@@ -172,9 +174,7 @@ class Simulator:
             o = matrix_from_xyzw(o)
         elif o.shape != (3, 3) or not all_finite(o):
             raise ValueError("camera reference: must be a quaternion (x, y, z, w) or a 3x3 rotation")
-        self._cam_ref, self._cam_ref_time, self._stale_yaw = o, self.time, None
-        w = None if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
-        self._cam_rate = (w, float(stamp)) if w is not None and stamp is not None and all_finite(w) else None
+        self.camera_reference.submit(o, self.time, stamp, angular_velocity)
         if zoom is not None and math.isfinite(zoom):
             self._zoom_ref = float(zoom)
 
@@ -211,19 +211,9 @@ class Simulator:
             self.estimator.predict(self.imu.delta_velocity)
             self.estimator.correct(self.sensors.arrived(self.time))
         R = self.state.rotation
-        ref = self._cam_ref if self._cam_ref is not None else zyx_matrix(zyx_angles(R)[0], *self.camera_start)
-        if self._cam_rate is not None:
-            w, stamp = self._cam_rate
-            ref = matrix_from_rotation_vector(w * min(max(self.time - stamp, 0.0), self.MAX_REFERENCE_HOLD)) @ ref
-        if self._cam_ref is not None and self.time - self._cam_ref_time > self.autopilot.heading.camera_timeout:
-            # No camera reference for as long as the autopilot waits before it flies the setpoint's heading instead:
-            # the camera turns with the heading the drone flies (the autopilot's, rate-limited) from then on. Held
-            # still in the world, it would meet the electronic gimbal's cone as the drone turns away and be dragged
-            # by it in jumps (up to 400 deg/s when a chaos flight's camera controller came back 8 s later).
-            yaw = self.autopilot.heading.heading if self.autopilot.heading.heading is not None else zyx_angles(R)[0]
-            if self._stale_yaw is None:
-                self._stale_yaw = yaw
-            ref = rot_z(yaw - self._stale_yaw) @ ref
+        yaw, heading = zyx_angles(R)[0], self.autopilot.heading.heading
+        ref = self.camera_reference.update(self.time, period, yaw if heading is None else heading,
+                                           zyx_matrix(yaw, *self.camera_start))
         self.camera_rotation = self.gimbal.update(R, ref, period)
         self.zoom.update(self._zoom_ref, period)
         self.last = out

@@ -1,0 +1,109 @@
+"""The orientation the gimbal holds, R_cam_ref (notes §4.7), from the camera controller's references (no rclpy).
+
+The autopilot's side of the camera link, the counterpart of `failsafe.HeadingSelector` for the heading:
+* a reference is carried forward at its own angular velocity for at most ``hold`` s (one that arrives a period late
+  in the lockstep pipeline then costs no hold-and-jump);
+* older than that, the gimbal holds it still in the world;
+* older than ``timeout`` (the autopilot's camera timeout, after which it flies the setpoint's heading), the held
+  orientation turns with the heading the drone flies: held still in the world, it would meet the electronic
+  gimbal's cone as the drone turns away and be dragged by it in jumps (400 deg/s in chaos flight 314);
+* when references come back after such an interruption, the gimbal does not jump to them: it turns from what it
+  held to them at most ``max_rate`` fast (absolute, on the geodesic; or as fast as the reference turns itself, if
+  faster), its speed ramped at ``max_acceleration``, and follows them exactly once it has caught up. The controller's output, meanwhile, went on in trajectory time (a
+  stalled controller catches up on its setpoints' clock): a 1.5 s stall of the camera controller flew a 133 deg/s
+  jump of the filmed camera before this rule.
+The first reference of all is followed at once: the camera controller starts from the camera that films.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from cinecopter_ros.quaternion import matrix_from_rotation_vector
+from cinecopter_ros.sim.gimbal import rot_z
+
+
+def _angle(A, B) -> float:
+    """Geodesic angle (rad) between two rotation matrices (trace formula)."""
+    c = 0.5 * (float(np.trace(A.T @ B)) - 1.0)
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+class GimbalReference:
+    """States (``state``): "start" (no reference yet), "following", "held", "turning with the heading",
+    "rejoining"; ``rejoins`` counts the interruptions rejoined at the bounded rate."""
+
+    def __init__(self, hold: float = 0.1, timeout: float = 0.5, max_rate: float = math.radians(18.0),
+                 max_acceleration: float = math.radians(60.0)):
+        if not (0 <= hold <= timeout) or not max_rate > 0 or not max_acceleration > 0:
+            raise ValueError(f"gimbal reference: need 0 <= hold <= timeout and positive rate and acceleration, got "
+                             f"hold {hold}, timeout {timeout}, rate {max_rate}, acceleration {max_acceleration}")
+        self.hold, self.timeout = float(hold), float(timeout)
+        self.max_rate, self.max_acc = float(max_rate), float(max_acceleration)
+        self._ref = None  # 3x3, the newest reference
+        self._rate = None  # (angular velocity in the world rad/s, stamp s) of the newest reference, when given
+        self._ref_time = 0.0  # sim time it came
+        self._stale_heading = None  # the heading flown when it went stale
+        self.output = None  # 3x3, what the gimbal held last update
+        self.output_rate = 0.0  # rad/s, its geodesic rate over the last update
+        self.rejoining = False
+        self._speed = 0.0  # rad/s of the rejoining turn
+        self._previous_ref = None  # 3x3, the reference (carried forward) of the last update
+        self.rejoins = 0
+        self.state = "start"
+
+    def submit(self, R, now: float, stamp: float | None = None, angular_velocity=None) -> None:
+        """A new reference (3x3 in the world), received at sim time ``now``, stamped ``stamp``."""
+        if self._ref is not None and self.output is not None and now - self._ref_time > self.hold:
+            if not self.rejoining:
+                self.rejoins += 1
+            # the turn starts at the speed the held orientation had (turning with the heading, maybe): no jolt
+            self.rejoining, self._speed = True, min(self.output_rate, self.max_rate)
+            self._previous_ref = None  # the reference's own rate is measured on the new ones
+        self._ref, self._ref_time, self._stale_heading = np.asarray(R, float), float(now), None
+        w = None if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
+        self._rate = (w, float(stamp)) if w is not None and stamp is not None and np.all(np.isfinite(w)) else None
+
+    def update(self, now: float, dt: float, heading: float, default) -> np.ndarray:
+        """What the gimbal holds at ``now``; ``heading``: the heading the drone flies (rad), ``default``: the
+        orientation before the first reference (3x3)."""
+        if self._ref is None:
+            self.output, self.state = np.asarray(default, float), "start"
+            return self.output
+        ref = self._ref
+        if self._rate is not None:
+            w, stamp = self._rate
+            ref = matrix_from_rotation_vector(w * min(max(now - stamp, 0.0), self.hold)) @ ref
+        age = now - self._ref_time
+        self.state = "following" if age <= self.hold else "held"
+        if age > self.timeout:
+            if self._stale_heading is None:
+                self._stale_heading = heading
+            ref = rot_z(heading - self._stale_heading) @ ref
+            self.state = "turning with the heading"
+        if self.rejoining:
+            ref, self._previous_ref = self._rejoin_step(ref, dt), ref
+        else:
+            self._previous_ref = ref
+        if self.output is not None and dt > 0:
+            self.output_rate = _angle(self.output, ref) / dt
+        self.output = ref
+        return ref
+
+    def _rejoin_step(self, ref, dt: float):
+        gap = _angle(self.output, ref)
+        # no braking before the gap: the reference moves on (at most the controller's rate limit, below max_rate),
+        # and a speed that stops on the gap would trail it for ever; the last step is the gap itself
+        # as fast as the reference itself if that is faster (as the heading's slew): a rejoined camera then trails a
+        # fast pan instead of stopping it, and closes in once the pan slows
+        own = _angle(self._previous_ref, ref) / dt if self._previous_ref is not None and dt > 0 else 0.0
+        self._speed = min(max(self.max_rate, own), self._speed + self.max_acc * dt)
+        step = self._speed * dt
+        if gap <= step:
+            self.rejoining = False
+            return ref
+        self.state = "rejoining"
+        d = Rotation.from_matrix(self.output.T @ ref).as_rotvec()
+        return self.output @ Rotation.from_rotvec(d * (step / gap)).as_matrix()
