@@ -175,6 +175,31 @@ def test_bilevel_horizon_on_a_random_walk_never_gives_up():
     assert set(out.dense_excess) == {"speed", "acceleration", "jerk", "corridor"}
 
 
+def _splice_starts(data: dict, settings):
+    """The splice states of a live amendment of a random walk flown while it streams: from every third publication,
+    the first waypoint passage after an earliest instant 1.5 s before the committed end."""
+    from cinecopter_ros.flightplan.api import validate_data
+    from cinecopter_ros.mission.amendment import waypoint_passage
+    from cinecopter_ros.mission.updates import TrajectoryUpdate
+
+    for u in list(plan_stream("bspline", validate_data(data).prepared, settings))[1:-1:3]:
+        base = TrajectoryUpdate("p", u.trajectory, u.committed, u.complete)
+        t = waypoint_passage(base.trajectory, base.committed_end - 1.5)
+        yield base, t, StartState.on(base.trajectory, t)
+
+
+def _moved_to_a_lock(data: dict, index: int) -> dict:
+    """``data`` with waypoint ``index`` moved 3 m (+y) and made a lock."""
+    import copy
+
+    new = copy.deepcopy(data)
+    moved = new["waypoints"][index]
+    moved["position"] = [round(float(v), 3) for v in np.add(moved["position"], [0.0, 3.0, 0.0])]
+    moved["type"] = "lock"
+    moved.pop("radius", None)
+    return new
+
+
 @pytest.mark.parametrize("seed", [6, 7])
 def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
     """A live amendment of a random walk flown while it streams: from several publications, the splice at the
@@ -182,30 +207,18 @@ def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
     speed from 5 after, a waypoint 8 after moved 3 m and made a lock). Its first window starts from the pieces of
     the publication flown (committed, then provisional at rest): planned and verified, no fallback, and continuous
     in p, v, a, j with the trajectory it replaces."""
-    import copy
-
     from cinecopter_ros.flightplan.api import validate_data
-    from cinecopter_ros.mission.amendment import waypoint_passage
-    from cinecopter_ros.mission.updates import TrajectoryUpdate
     from cinecopter_ros.planning.random_walk import walk_data
 
     data = walk_data(26, seed)
     settings = PlannerSettings(horizon=3)
-    updates = list(plan_stream("bspline", validate_data(data).prepared, settings))
     planned, tried, iterations = 0, 0, []
-    for u in updates[1:-1:3]:
-        base = TrajectoryUpdate("p", u.trajectory, u.committed, u.complete)
-        t = waypoint_passage(base.trajectory, base.committed_end - 1.5)
-        start = StartState.on(base.trajectory, t)
+    for base, t, start in _splice_starts(data, settings):
         if start.leg + 8 >= len(data["waypoints"]):
             continue
-        new = copy.deepcopy(data)
+        new = _moved_to_a_lock(data, start.leg + 7)
         for w in new["waypoints"][start.leg + 4:]:
             w["segment"]["speed"] = round(max(w["segment"]["speed"] / 2, 0.5), 2)
-        moved = new["waypoints"][start.leg + 7]
-        moved["position"] = [round(float(v), 3) for v in np.add(moved["position"], [0.0, 3.0, 0.0])]
-        moved["type"] = "lock"
-        moved.pop("radius", None)
         first = next(plan_stream("bspline", validate_data(new).prepared, settings, start))
         tried += 1
         if first.trajectory is None or first.fallback:
@@ -218,3 +231,28 @@ def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
     print(f"\nseed {seed}: {planned}/{tried} splices planned, iterations {iterations}")
     # one window may hit the solver's wall-time limit on a loaded machine (its feasible fallback is then flown)
     assert tried >= 4 and planned >= tried - 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [6, 7])
+def test_a_splice_whose_window_holds_the_moved_waypoint_starts_from_the_pieces_that_still_fit(seed):
+    """The amendment moves the waypoint that ends the splice window's second leg 3 m and makes it a lock: the
+    replaced trajectory's piece of that leg, 3 m or more outside its new corridor, is no initial guess (from it IPOPT
+    spent the whole 10 s budget in 5 of these 14 splices and refused the amendment, or took 280-1518 iterations; a
+    live-amendment graph test failed so); the pieces before it still are."""
+    from cinecopter_ros.flightplan.api import validate_data
+    from cinecopter_ros.planning.random_walk import walk_data
+
+    data = walk_data(26, seed)
+    settings = PlannerSettings(horizon=3)
+    tried, planned, iterations = 0, 0, []
+    for _, _, start in _splice_starts(data, settings):
+        new = _moved_to_a_lock(data, start.leg + 1)
+        first = next(plan_stream("bspline", validate_data(new).prepared, settings, start))
+        tried += 1
+        if first.trajectory is not None and not first.fallback:
+            planned += 1
+            iterations.append(first.iterations)
+    print(f"\nseed {seed}: {planned}/{tried} splices planned, iterations {iterations}")
+    assert tried >= 7 and planned >= tried - 1  # one of seed 6's is refused as infeasible from any guess tried
+    assert np.median(iterations) < 150 and max(iterations) < 400

@@ -178,7 +178,7 @@ def _spliced_subproblem(sub, start: StartState, options, prepared):
         return bool(np.all(lat <= 0.9 * radii[0]) and np.all(along >= -0.5 * sub.eps_corr)
                     and np.all(along <= np.linalg.norm(axis) + 0.5 * sub.eps_corr))
 
-    guess = _following_guess(start, k, n, len(radii))
+    guess = _following_guess(start, k, n, new)
     if guess is not None:
         return new, guess
     from ..flightplan.prepared import Limits
@@ -187,20 +187,42 @@ def _spliced_subproblem(sub, start: StartState, options, prepared):
     return new, ([P], [d])
 
 
-def _following_guess(start: StartState, k: int, n: int, legs: int):
+def _following_guess(start: StartState, k: int, n: int, sub):
     """(pieces, dtaus) of the replaced trajectory from a splice at a waypoint passage, leg by leg, when they are
-    B-spline pieces of this layout (degree k, n + 1 control points) starting at the splice: feasible for the legs
-    the amendment leaves unchanged, only the window's final stop to be found by the solver. Else None."""
+    B-spline pieces of this layout (degree k, n + 1 control points) starting at the splice, as far as they still fit
+    the amended sub-plan ``sub``: feasible for the legs the amendment leaves unchanged, only the window's final stop
+    to be found by the solver. Else None. A piece of a leg the amendment moved is no guess: 6.8 m outside its new
+    corridor, IPOPT spent the planner's whole 10 s budget from it and the amendment was refused."""
+    legs = len(sub.corridor_radii)
     pieces = [p for p in start.following[:legs] if getattr(p, "kind", "") == "bspline"]
     if not pieces or abs(pieces[0].t0 - start.time) > 1e-9 or pieces[0].segment != start.leg:
         return None
     out_P, out_d = [], []
     for j, p in enumerate(pieces):
-        if p.degree != k or p.control_points.shape[0] != n + 1 or p.segment != start.leg + j:
+        if p.degree != k or p.control_points.shape[0] != n + 1 or p.segment != start.leg + j \
+                or not _fits_leg(p.control_points, sub, j):
             break
         out_P.append(p.control_points.T.copy())
         out_d.append(p.knot_steps.copy())
     return (out_P, out_d) if out_P else None
+
+
+def _fits_leg(P, sub, j: int) -> bool:
+    """The control points P ((n+1, 3)) inside leg j's corridor of ``sub`` (its convex hull then is: the B-spline
+    piece too), up to the NLP's tolerances, and ending on waypoint j+1 (in its sphere)."""
+    a, b = np.asarray(sub.waypoints[j], float), np.asarray(sub.waypoints[j + 1], float)
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    if length < 1e-9:
+        return False
+    u = axis / length
+    rel = np.asarray(P, float) - a
+    along = rel @ u
+    lateral = np.linalg.norm(rel - np.outer(along, u), axis=1)
+    eps = sub.eps_corr + 1e-6
+    return bool(np.all(lateral <= float(sub.corridor_radii[j]) + 1e-6) and np.all(along >= -eps)
+                and np.all(along <= length + eps)
+                and np.linalg.norm(P[-1] - b) <= float(sub.sphere_radii[j + 1]) + 1e-6)
 
 
 def _bilevel_steps(prepared: PreparedPlan, settings: PlannerSettings, start: StartState | None, state: _State,
