@@ -36,9 +36,13 @@ settings.register_profile("chaos", parent=settings.get_profile("suite"), derando
 settings.load_profile(os.environ.get("CINECOPTER_HYPOTHESIS_PROFILE", "suite"))
 
 
+#: `scripts/test --fast` runs each property on an eighth of the suite's examples (at least 10), the same seeds first
+_FAST = os.environ.get("CINECOPTER_FAST_TIER") == "1"
+
+
 def examples(n: int) -> int:
-    """The suite's example count, or the chaos run's."""
-    return _EXAMPLES or n
+    """The suite's example count, the fast tier's, or the chaos run's."""
+    return _EXAMPLES or (max(10, n // 8) if _FAST else n)
 
 
 #: Where a message may point: a waypoint (with a field path), a top-level field path, or the plan as a whole.

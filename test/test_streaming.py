@@ -57,6 +57,7 @@ def check_stream(updates, prepared, backend, continuity):
     assert last.complete and last.committed == len(last.trajectory.pieces) == N
 
 
+@pytest.mark.slow
 def test_bspline_stream_matches_the_horizon_solution():
     prep = load("benchmark2")
     updates = list(plan_stream("bspline", prep, H3))
@@ -164,6 +165,7 @@ def test_tolerances_scale_with_time_and_position_but_still_catch_errors():
     assert not rep.passed and rep.margins["continuity"] < -5e-6
 
 
+@pytest.mark.slow
 def test_bilevel_horizon_on_a_random_walk_never_gives_up():
     """A horizon step that the SQP cannot solve falls back to the shifted previous window (never 'infeasible')."""
     prep = walk_plan(12, seed=2)
@@ -200,6 +202,7 @@ def _moved_to_a_lock(data: dict, index: int) -> dict:
     return new
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [6, 7])
 def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
     """A live amendment of a random walk flown while it streams: from several publications, the splice at the

@@ -116,6 +116,7 @@ def _with_subject(src: Path, dst: Path, ahead_m: float = 10.0) -> int:
     return finite
 
 
+@pytest.mark.slow
 def test_a_moving_subject_is_drawn_in_the_rrd_and_through_the_lens(tmp_path):
     from test_viz_rerun import read_rrd
 
