@@ -328,30 +328,33 @@ def fly_one(seed: int, out_dir: Path, real_time_factor: float = 1.0, timeout: fl
 
 
 def table(results: list[FlightResult]) -> str:
-    lines = [f"{len(results)} flights; kills per node:"]
+    lines = [f"{len(results)} flights; faults per node:"]
     for name in KILLABLE:
         mine = [r for r in results if r.kill.node == name]
         if mine:
             rejoined = sum(1 for r in mine if r.figures.get("rejoined"))
             observed = sum(1 for r in mine if r.figures.get("rejoined") is not None)
-            lines.append(f"  {name:<20} {len(mine):>3} kills, restarted {sum(r.kill.restarted for r in mine):>3}, "
-                         f"rejoin observed {observed:>3}, rejoined {rejoined:>3}")
+            frozen = sum(1 for r in mine if r.kill.fault == "freeze")
+            lines.append(f"  {name:<20} {len(mine) - frozen:>3} kills, {frozen:>3} freezes, restarted or resumed "
+                         f"{sum(r.kill.restarted for r in mine):>3}, rejoin observed {observed:>3}, "
+                         f"rejoined {rejoined:>3}")
     outcomes: dict = {}
     for r in results:
         outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
     lines.append("outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
 
-    def worst(key, fn=max):
+    def worst(key, fn=max, fault=None):
         vals = [r.figures[key] for r in results if isinstance(r.figures.get(key), (int, float))
-                and math.isfinite(r.figures[key])]
+                and math.isfinite(r.figures[key]) and fault in (None, r.kill.fault)]
         return fn(vals) if vals else float("nan")
 
     lines.append(f"worst corridor excess {worst('corridor_excess_m'):.3f} m (limit {CORRIDOR_TOLERANCE_M}), "
                  f"lowest altitude {worst('min_altitude_m', min):.3f} m (limit {MIN_ALTITUDE_M}), "
                  f"slowest hover failsafe {worst('hover_after_s'):.3f} s (limit {HOVER_WITHIN_S} "
-                 f"+ {DIAGNOSTICS_PERIOD_S} s resolution), largest camera jump at resumption "
-                 f"{worst('camera_jump_deg'):.2f} deg, fastest camera around a camera controller's restart "
-                 f"{worst('camera_rate_at_rejoin_deg_s'):.1f} deg/s")
+                 f"+ {DIAGNOSTICS_PERIOD_S} s resolution), largest camera jump at a restart's first reference "
+                 f"{worst('camera_jump_deg', fault='kill'):.2f} deg (a frozen controller resumes from where it was, "
+                 f"the gimbal rejoins it), fastest flown camera around a camera controller's fault "
+                 f"{worst('camera_rate_at_rejoin_deg_s'):.1f} deg/s (limit 20)")
     calls: dict = {}
     for r in results:
         for k, v in r.second_client.items():

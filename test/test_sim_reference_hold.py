@@ -154,3 +154,49 @@ def test_gimbal_reference_states_and_what_counts_as_an_interruption():
     assert g.state == "following" and np.allclose(out, first) and g.rejoins == 1
     with pytest.raises(ValueError, match="hold <= timeout"):
         GimbalReference(hold=1.0, timeout=0.5)
+
+
+
+def test_references_that_come_late_are_carried_to_now_without_jumps():
+    """A graph behind (a paced flight on a loaded machine): each reference comes 0.05 to 0.35 s after its stamp,
+    one per period. Carried forward only 0.1 s past its stamp, a late one lagged and the next timely one jumped
+    (31-34 deg/s in a chaos flight, about 200 deg/s here); carried to now at its own rate, the camera turns at the
+    references' 11 deg/s."""
+    from cinecopter_ros.sim.gimbal_reference import GimbalReference
+    g = GimbalReference(hold=0.1, timeout=0.5)
+    w = math.radians(11.0)
+    start = zyx_matrix(0.0, 0.0, 0.0)
+    lags = np.random.default_rng(3).uniform(0.05, 0.35, 600)
+    outs = []
+    for k in range(600):
+        t = k * DT
+        stamp = max(t - lags[k], 0.0)
+        g.submit(zyx_matrix(w * stamp, 0.0, 0.0), t, stamp, (0.0, 0.0, w))
+        outs.append(g.update(t, DT, 0.0, start).copy())
+    r = Rotation.from_matrix(np.array(outs))
+    rate = np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT)
+    print(f"flown rate max {rate[50:].max():.2f} deg/s, rejoins {g.rejoins}")
+    assert g.rejoins == 0 and g.state == "following"
+    assert rate[50:].max() < 11.0 * 1.001
+
+
+def test_a_rejoin_on_references_that_come_in_bursts_keeps_to_its_rate():
+    """A graph behind delivers the references three at a time every third period, after an interruption: the
+    rejoin keeps to its 15 deg/s (the references carry 11 deg/s), whatever the pattern they arrive in."""
+    from cinecopter_ros.sim.gimbal_reference import GimbalReference
+    g = GimbalReference(hold=0.1, timeout=0.5, max_rate=math.radians(15.0))
+    w = math.radians(11.0)
+    ref = lambda t: zyx_matrix(w * t, 0.0, 0.0)  # noqa: E731
+    start = zyx_matrix(0.0, 0.0, 0.0)
+    outs = []
+    for k in range(800):
+        t = k * DT
+        if t < 1.0 or (t >= 2.0 and k % 3 == 0):
+            for j in ((0,) if t < 1.0 else (2, 1, 0)):  # a burst: the last three periods' references at once
+                g.submit(ref(t - j * DT), t, t - j * DT, (0.0, 0.0, w))
+        outs.append(g.update(t, DT, 0.0, start).copy())
+    r = Rotation.from_matrix(np.array(outs))
+    rate = np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT)
+    print(f"rejoins {g.rejoins}, rate max after the return {rate[200:].max():.2f} deg/s")
+    assert g.rejoins == 1
+    assert rate[200:].max() <= 15.0 * (1 + 1e-9) + 11.0 * 0.1  # plus the carried-forward reference's own motion

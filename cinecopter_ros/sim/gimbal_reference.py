@@ -1,9 +1,10 @@
 """The orientation the gimbal holds, R_cam_ref (notes §4.7), from the camera controller's references (no rclpy).
 
 The autopilot's side of the camera link, the counterpart of `failsafe.HeadingSelector` for the heading:
-* a reference is carried forward at its own angular velocity for at most ``hold`` s (one that arrives a period late
-  in the lockstep pipeline then costs no hold-and-jump);
-* older than that, the gimbal holds it still in the world;
+* a reference is carried forward at its own angular velocity from its stamp (one that arrives a period late in the
+  lockstep pipeline, or several behind a graph that lags, then costs no hold-and-jump), until ``hold`` s after it
+  came and for at most ``timeout`` s after its stamp;
+* nothing newer for longer than that, the gimbal holds it still in the world;
 * older than ``timeout`` (the autopilot's camera timeout, after which it flies the setpoint's heading), the held
   orientation turns with the heading the drone flies: held still in the world, it would meet the electronic
   gimbal's cone as the drone turns away and be dragged by it in jumps (400 deg/s in chaos flight 314);
@@ -50,7 +51,6 @@ class GimbalReference:
         self.output_rate = 0.0  # rad/s, its geodesic rate over the last update
         self.rejoining = False
         self._speed = 0.0  # rad/s of the rejoining turn
-        self._previous_ref = None  # 3x3, the reference (carried forward) of the last update
         self.rejoins = 0
         self.state = "start"
 
@@ -61,7 +61,6 @@ class GimbalReference:
                 self.rejoins += 1
             # the turn starts at the speed the held orientation had (turning with the heading, maybe): no jolt
             self.rejoining, self._speed = True, min(self.output_rate, self.max_rate)
-            self._previous_ref = None  # the reference's own rate is measured on the new ones
         self._ref, self._ref_time, self._stale_heading = np.asarray(R, float), float(now), None
         w = None if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
         self._rate = (w, float(stamp)) if w is not None and stamp is not None and np.all(np.isfinite(w)) else None
@@ -75,7 +74,10 @@ class GimbalReference:
         ref = self._ref
         if self._rate is not None:
             w, stamp = self._rate
-            ref = matrix_from_rotation_vector(w * min(max(now - stamp, 0.0), self.hold)) @ ref
+            # carried to now while references keep coming: capping it at `hold` after the stamp instead made a
+            # reference that came 0.3 s late lag, and the next timely one jump (31-34 deg/s in a chaos flight)
+            ahead = min(now, self._ref_time + self.hold) - stamp
+            ref = matrix_from_rotation_vector(w * min(max(ahead, 0.0), self.timeout)) @ ref
         age = now - self._ref_time
         self.state = "following" if age <= self.hold else "held"
         if age > self.timeout:
@@ -84,9 +86,7 @@ class GimbalReference:
             ref = rot_z(heading - self._stale_heading) @ ref
             self.state = "turning with the heading"
         if self.rejoining:
-            ref, self._previous_ref = self._rejoin_step(ref, dt), ref
-        else:
-            self._previous_ref = ref
+            ref = self._rejoin_step(ref, dt)
         if self.output is not None and dt > 0:
             self.output_rate = _angle(self.output, ref) / dt
         self.output = ref
@@ -97,8 +97,9 @@ class GimbalReference:
         # no braking before the gap: the reference moves on (at most the controller's rate limit, below max_rate),
         # and a speed that stops on the gap would trail it for ever; the last step is the gap itself
         # as fast as the reference itself if that is faster (as the heading's slew): a rejoined camera then trails a
-        # fast pan instead of stopping it, and closes in once the pan slows
-        own = _angle(self._previous_ref, ref) / dt if self._previous_ref is not None and dt > 0 else 0.0
+        # fast pan instead of stopping it, and closes in once the pan slows. Its own rate: the one it carries (the
+        # controller's output, within the camera's bound), whatever the pattern the references arrive in
+        own = float(np.linalg.norm(self._rate[0])) if self._rate is not None else 0.0
         self._speed = min(max(self.max_rate, own), self._speed + self.max_acc * dt)
         step = self._speed * dt
         if gap <= step:
