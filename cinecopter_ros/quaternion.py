@@ -83,6 +83,12 @@ def xyzw_from_euler_zyx(yaw, pitch, roll) -> np.ndarray:
                                         cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy), axis=-1)
 
 
+def geodesic_angle(R_a, R_b) -> float:
+    """Angle (rad) of the rotation from R_a to R_b (3x3, same frame)."""
+    M = np.asarray(R_a).T @ np.asarray(R_b)
+    return math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(M) - 1.0))))
+
+
 def angles_between(q0, q1) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) of q0^-1 q1 for unit quaternions (..., 4): 2 atan2(|v|, |w|), accurate for
     small angles (unlike arccos)."""

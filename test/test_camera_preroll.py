@@ -10,7 +10,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
-from cinecopter_ros.camera.preroll import Slew, geodesic_angle, preroll_time
+from cinecopter_ros.camera.preroll import Slew, preroll_time
+from cinecopter_ros.quaternion import geodesic_angle
 from cinecopter_ros.camera.references import camera_rotation
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.flightplan.prepared import Limits

@@ -19,12 +19,13 @@ from scipy.spatial.transform import Rotation
 from cinecopter_ros.camera.follow import SecondOrderFollower, SubjectReferences
 from cinecopter_ros.camera.mpc import MpcWeights
 from cinecopter_ros.camera.nmfc import HeadingNMFC
-from cinecopter_ros.camera.preroll import ALIGNED, DEFAULT_ACCELERATION, Slew, geodesic_angle
+from cinecopter_ros.camera.preroll import ALIGNED, DEFAULT_ACCELERATION, Slew
 from cinecopter_ros.camera.smoothing import DEFAULT_SIGMA, UndersampledSmoother
 from cinecopter_ros.camera.references import DEFAULT_RATE_MARGIN
 from cinecopter_ros.camera.track import CameraReferenceTrack, camera_references
 from cinecopter_ros.camera.virtual_model import YawVirtualModel, identify_from_profile
 from cinecopter_ros.attitude_fusion import zyx_angles
+from cinecopter_ros.quaternion import geodesic_angle
 
 
 @dataclass

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cinecopter_ros.quaternion import matrix_from_rotation_vector, matrix_from_xyzw, xyzw_from_matrix
+from cinecopter_ros.quaternion import geodesic_angle, matrix_from_rotation_vector, matrix_from_xyzw, xyzw_from_matrix
 
 #: Default angular acceleration (rad/s^2) of the pre-roll: 18 deg/s is reached in 0.9 s.
 DEFAULT_ACCELERATION = math.radians(20.0)
@@ -35,12 +35,6 @@ def rotation_vector(R) -> np.ndarray:
     if s < 1e-15:
         return np.zeros(3)
     return np.array([x, y, z]) * (2.0 * math.atan2(s, w) / s)
-
-
-def geodesic_angle(R_a, R_b) -> float:
-    """Angle (rad) of the rotation from R_a to R_b (3x3, same frame)."""
-    M = np.asarray(R_a).T @ np.asarray(R_b)
-    return math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(M) - 1.0))))
 
 
 @dataclass

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from cinecopter_ros.camera.preroll import DEFAULT_ACCELERATION, preroll_time
-from cinecopter_ros.quaternion import matrix_from_xyzw
+from cinecopter_ros.quaternion import geodesic_angle, matrix_from_xyzw
 
 
 #: The camera is on the shot's start when the angle between them is below this (rad).
@@ -67,8 +67,6 @@ def reference_still(reference_xyzw, angular_velocity, start_orientation) -> bool
 
 def on_start(camera_xyzw, start_orientation) -> bool:
     """True when the actual camera (quaternion x, y, z, w) is on the shot's start orientation (3x3)."""
-    from cinecopter_ros.camera.preroll import geodesic_angle
-
     q = np.asarray(camera_xyzw, float)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 0.5 or start_orientation is None:
         return False

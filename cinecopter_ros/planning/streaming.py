@@ -26,7 +26,7 @@ from ..flightplan.prepared import PreparedPlan
 from .backends import plan_with
 from .outcome import DENSE_KINDS, PlannerSettings
 from .trajectory import PolynomialPiece, Trajectory
-from .verifier import VerificationReport, verify_pieces
+from .verifier import VerificationReport, cylinder_margin, verify_pieces
 
 MIN_SPLICE_DISTANCE = 0.05  # m: a splice closer than this to waypoint ``leg`` leaves no partial leg to plan
 
@@ -211,18 +211,11 @@ def _fits_leg(P, sub, j: int) -> bool:
     """The control points P ((n+1, 3)) inside leg j's corridor of ``sub`` (its convex hull then is: the B-spline
     piece too), up to the NLP's tolerances, and ending on waypoint j+1 (in its sphere)."""
     a, b = np.asarray(sub.waypoints[j], float), np.asarray(sub.waypoints[j + 1], float)
-    axis = b - a
-    length = float(np.linalg.norm(axis))
-    if length < 1e-9:
+    if np.linalg.norm(b - a) < 1e-9:
         return False
-    u = axis / length
-    rel = np.asarray(P, float) - a
-    along = rel @ u
-    lateral = np.linalg.norm(rel - np.outer(along, u), axis=1)
-    eps = sub.eps_corr + 1e-6
-    return bool(np.all(lateral <= float(sub.corridor_radii[j]) + 1e-6) and np.all(along >= -eps)
-                and np.all(along <= length + eps)
-                and np.linalg.norm(P[-1] - b) <= float(sub.sphere_radii[j + 1]) + 1e-6)
+    P = np.asarray(P, float)
+    margin = cylinder_margin(P, a, b, float(sub.corridor_radii[j]), sub.eps_corr)
+    return bool(np.all(margin >= -1e-6) and np.linalg.norm(P[-1] - b) <= float(sub.sphere_radii[j + 1]) + 1e-6)
 
 
 def _bilevel_steps(prepared: PreparedPlan, settings: PlannerSettings, start: StartState | None, state: _State,

@@ -96,7 +96,9 @@ def _grid(piece, samples: int) -> np.ndarray:
     return t
 
 
-def _cylinder_margin(points: np.ndarray, w_prev, w_next, radius: float, eps_corr: float) -> np.ndarray:
+def cylinder_margin(points: np.ndarray, w_prev, w_next, radius: float, eps_corr: float) -> np.ndarray:
+    """Per point: the smallest of its distances inside the corridor cylinder of the leg w_prev -> w_next (radius,
+    longitudinal tolerance eps_corr), negative outside (4.52)-(4.54)."""
     axis = w_next - w_prev
     d = np.linalg.norm(axis)
     u = axis / d
@@ -224,11 +226,11 @@ def verify_pieces(pieces: list, prepared, continuity_order: int = 3, eps_corr: f
             radius = leg.corridor_radius if corridor_radii is None else corridor_radii.get(piece.segment,
                                                                                            leg.corridor_radius)
             pos = piece.evaluate(t, 0)
-            m = _cylinder_margin(pos, w_prev, w_next, radius, eps_corr)
+            m = cylinder_margin(pos, w_prev, w_next, radius, eps_corr)
             rep._update("corridor/grid", m.min(), f"{where}, t={t[int(np.argmin(m))]:.3f}", corridor_allow)
             cps = piece.derivative_control_points(0) if check_control_points else None
             if cps is not None:
-                mc = _cylinder_margin(np.asarray(cps), w_prev, w_next, radius, eps_corr)
+                mc = cylinder_margin(np.asarray(cps), w_prev, w_next, radius, eps_corr)
                 rep._update("corridor/control_points", mc.min(), where, corridor_allow)
         # Waypoint reached at the end of this piece.
         wp = prepared.waypoints[piece.segment]

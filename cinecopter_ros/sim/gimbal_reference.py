@@ -10,9 +10,9 @@ The autopilot's side of the camera link, the counterpart of `failsafe.HeadingSel
   gimbal's cone as the drone turns away and be dragged by it in jumps (400 deg/s in chaos flight 314);
 * when references come back after such an interruption, the gimbal does not jump to them: it turns from what it
   held to them at most ``max_rate`` fast (absolute, on the geodesic; or as fast as the reference turns itself, if
-  faster), its speed ramped at ``max_acceleration``, and follows them exactly once it has caught up. The controller's output, meanwhile, went on in trajectory time (a
-  stalled controller catches up on its setpoints' clock): a 1.5 s stall of the camera controller flew a 133 deg/s
-  jump of the filmed camera before this rule.
+  faster), its speed ramped at ``max_acceleration``, and follows them exactly once it has caught up. The
+  controller's output, meanwhile, went on in trajectory time (a stalled controller catches up on its setpoints'
+  clock): a 1.5 s stall of the camera controller flew a 133 deg/s jump of the filmed camera before this rule.
 The first reference of all is followed at once: the camera controller starts from the camera that films.
 """
 from __future__ import annotations
@@ -22,14 +22,8 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from cinecopter_ros.quaternion import matrix_from_rotation_vector
+from cinecopter_ros.quaternion import geodesic_angle, matrix_from_rotation_vector
 from cinecopter_ros.sim.gimbal import rot_z
-
-
-def _angle(A, B) -> float:
-    """Geodesic angle (rad) between two rotation matrices (trace formula)."""
-    c = 0.5 * (float(np.trace(A.T @ B)) - 1.0)
-    return math.acos(max(-1.0, min(1.0, c)))
 
 
 class GimbalReference:
@@ -88,17 +82,16 @@ class GimbalReference:
         if self.rejoining:
             ref = self._rejoin_step(ref, dt)
         if self.output is not None and dt > 0:
-            self.output_rate = _angle(self.output, ref) / dt
+            self.output_rate = geodesic_angle(self.output, ref) / dt
         self.output = ref
         return ref
 
     def _rejoin_step(self, ref, dt: float):
-        gap = _angle(self.output, ref)
-        # no braking before the gap: the reference moves on (at most the controller's rate limit, below max_rate),
-        # and a speed that stops on the gap would trail it for ever; the last step is the gap itself
-        # as fast as the reference itself if that is faster (as the heading's slew): a rejoined camera then trails a
-        # fast pan instead of stopping it, and closes in once the pan slows. Its own rate: the one it carries (the
-        # controller's output, within the camera's bound), whatever the pattern the references arrive in
+        gap = geodesic_angle(self.output, ref)
+        # No braking before the gap: the reference moves on, and a speed that stops on the gap would trail it for
+        # ever; the last step is the gap itself. As fast as the reference itself if that is faster (as the
+        # heading's slew): the camera then trails a fast pan instead of stopping it, and closes in once it slows.
+        # The reference's own rate is the one it carries (the controller's output, within the camera's bound).
         own = float(np.linalg.norm(self._rate[0])) if self._rate is not None else 0.0
         self._speed = min(max(self.max_rate, own), self._speed + self.max_acc * dt)
         step = self._speed * dt

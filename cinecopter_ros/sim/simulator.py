@@ -105,7 +105,7 @@ class Simulator:
         period: the autopilot's period (s), the one `step` advances by.
     """
 
-    MAX_REFERENCE_HOLD = 0.1  # s a camera reference is carried forward at its own rate
+    MAX_REFERENCE_HOLD = 0.1  # s without a newer camera reference before the gimbal holds the last one still
     # below the heading's 18 deg/s: the ANAFI's camera yaw is its body's within 5 deg, and its body overshoots the
     # heading's slew (21.2 deg/s flown after an interruption at 18 deg/s for both, 19.3 with this)
     CAMERA_REJOIN_RATE = math.radians(15.0)
@@ -165,8 +165,8 @@ class Simulator:
     def set_camera_reference(self, orientation, zoom: float | None = None, stamp: float | None = None,
                              angular_velocity=None) -> None:
         """Camera orientation reference in the world: a 3x3 matrix or a quaternion (x, y, z, w); optional zoom.
-        With its stamp and angular velocity (in map) the gimbal carries it forward at that rate until the next one
-        (at most MAX_REFERENCE_HOLD); what it holds without references and how it rejoins them: `GimbalReference`."""
+        With its stamp and angular velocity (in map) the gimbal carries it forward at that rate; what it holds
+        without newer references and how it rejoins them: `GimbalReference`."""
         o = np.asarray(orientation, dtype=float)
         if o.shape == (4,):
             if not all_finite(o) or np.linalg.norm(o) < 1e-9:
