@@ -5,7 +5,9 @@ Prints the simulation time of the flight (first reference to the end of the traj
 (goal sent to result: a little longer), their ratio (real-time factor) and the CPU each node used (start-up included).
 Beside it, flown in the same run (interleaved with the graph's flights, so both see the same machine), the same
 plan through the reference loop (cinecopter_ros/flight_loop.py: the same core modules in one process, no ROS), and
-the ratio of the two factors: how close the distributed graph comes to its own compute.
+the ratio of the two factors: how close the distributed graph comes to its own compute. Each mode of `--modes` is
+flown in turn: ``separate`` (a process per node, the default graph) and ``composed`` (`fly --composed`: the 100 Hz
+chain in one process).
 Not a test: numbers depend on the machine and its load (the load average is printed with them).
 """
 from __future__ import annotations
@@ -52,16 +54,17 @@ REFERENCE_STEP_MS = 0.87
 ONBOARD = ("mission_executor", "camera_controller", "attitude_fusion")
 
 
-def onboard_row(plan: str) -> dict:
-    """One flight at real time: each node's CPU from goal to result over that wall time, and the late periods."""
-    d = fly(plan, ["--real-time-factor", "1"])
+def onboard_row(plan: str, mode: str = "separate") -> dict:
+    """One flight at real time: each process's CPU from goal to result over that wall time, and the late periods
+    (composed: the chain's one process, simulator included)."""
+    d = fly(plan, ["--real-time-factor", "1"] + (["--composed"] if mode == "composed" else []))
     if "error" in d:
-        return {"plan": plan, "error": d["error"]}
+        return {"plan": plan, "mode": mode, "error": d["error"]}
     wall = d["mission_wall_s"]
     cpu = d.get("node_cpu_flight_s", {})
     step_ms = loop(plan)["per_period_s"]["simulator"] * 1e3
     order = [n for n in ONBOARD if n in cpu] + sorted(n for n in cpu if n not in ONBOARD)
-    return {"plan": plan, "mission_wall_s": wall, "late_periods": d["summary"].get("late_periods"),
+    return {"plan": plan, "mode": mode, "mission_wall_s": wall, "late_periods": d["summary"].get("late_periods"),
             "cpu_percent": {n: 100.0 * cpu[n] / wall for n in order}, "simulator_step_ms": step_ms,
             "scale": max(1.0, REFERENCE_STEP_MS / step_ms)}
 
@@ -72,6 +75,8 @@ def main() -> int:
     ap.add_argument("--no-camera", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="flights per plan; the row shows the median real-time factor")
     ap.add_argument("--json", action="store_true", help="one JSON document instead of the table")
+    ap.add_argument("--modes", nargs="+", choices=["separate", "composed"], default=["separate", "composed"],
+                    help="graphs to fly side by side: a process per node, and the 100 Hz chain composed in one")
     ap.add_argument("--onboard", action="store_true",
                     help="also fly each plan once at real time: CPU per node, in %% of one core, and late periods")
     args = ap.parse_args()
@@ -79,24 +84,28 @@ def main() -> int:
     load_before = os.getloadavg()[0]
     rows = []
     for plan in args.plans:
-        runs, loops = [], []
-        for _ in range(max(1, args.repeat)):  # interleaved: a load change hits both
-            runs.append(fly(plan, extra))
+        runs, loops = {m: [] for m in args.modes}, []
+        for _ in range(max(1, args.repeat)):  # interleaved: a load change hits every mode and the loop
+            for mode in args.modes:
+                runs[mode].append(fly(plan, extra + (["--composed"] if mode == "composed" else [])))
             loops.append(loop(plan))
-        failed = [d for d in runs if "error" in d]
-        if failed:
-            rows.append({"plan": plan, "error": failed[0]["error"]})
-            continue
         factor = lambda d: d["real_time_factor"]  # noqa: E731
-        runs.sort(key=factor)
         loops.sort(key=factor)
-        d, lp = runs[len(runs) // 2], loops[len(loops) // 2]
-        rows.append({"plan": plan, "trajectory_s": d["summary"]["trajectory_duration_s"],
-                     "sim_s": d["summary"]["flight_sim_time_s"], "wall_s": d.get("mission_wall_s", d["wall_time_s"]),
-                     "graph_real_time_factor": factor(d), "graph_factors": [factor(r) for r in runs],
-                     "loop_real_time_factor": factor(lp), "loop_factors": [factor(r) for r in loops],
-                     "ratio": factor(d) / factor(lp), "node_cpu_s": d["node_cpu_s"]})
-    onboard = [onboard_row(plan) for plan in args.plans] if args.onboard else []
+        lp = loops[len(loops) // 2]
+        for mode in args.modes:
+            failed = [d for d in runs[mode] if "error" in d]
+            if failed:
+                rows.append({"plan": plan, "mode": mode, "error": failed[0]["error"]})
+                continue
+            flights = sorted(runs[mode], key=factor)
+            d = flights[len(flights) // 2]
+            rows.append({"plan": plan, "mode": mode, "trajectory_s": d["summary"]["trajectory_duration_s"],
+                         "sim_s": d["summary"]["flight_sim_time_s"],
+                         "wall_s": d.get("mission_wall_s", d["wall_time_s"]),
+                         "graph_real_time_factor": factor(d), "graph_factors": [factor(r) for r in flights],
+                         "loop_real_time_factor": factor(lp), "loop_factors": [factor(r) for r in loops],
+                         "ratio": factor(d) / factor(lp), "node_cpu_s": d["node_cpu_s"]})
+    onboard = [onboard_row(plan, mode) for plan in args.plans for mode in args.modes] if args.onboard else []
     doc = {"load_average_before": load_before, "load_average_after": os.getloadavg()[0], "cores": os.cpu_count(),
            "repeat": args.repeat, "camera": not args.no_camera, "plans": rows, "onboard": onboard}
     if args.json:
@@ -104,28 +113,29 @@ def main() -> int:
         return 0
     print(f"load average before: {load_before:.2f} ({os.cpu_count()} cores)")
     print(f"median of {args.repeat} flights per plan (all factors in brackets); loop = the same chain in one process")
-    print(f"{'plan':<16} {'traj s':>7} {'sim s':>7} {'wall s':>7} {'graph x':>8} {'loop x':>7} {'ratio':>6}  "
-          f"CPU s per node")
+    print(f"{'plan':<16} {'mode':<9} {'traj s':>7} {'sim s':>7} {'wall s':>7} {'graph x':>8} {'loop x':>7} "
+          f"{'ratio':>6}  CPU s per process")
     for row in rows:
         if "error" in row:
-            print(f"{row['plan']:<16} failed: {row['error']}")
+            print(f"{row['plan']:<16} {row['mode']:<9} failed: {row['error']}")
             continue
         cpu = ", ".join(f"{k} {v:.1f}" for k, v in row["node_cpu_s"].items() if v is not None)
-        print(f"{row['plan']:<16} {row['trajectory_s']:7.1f} {row['sim_s']:7.1f} {row['wall_s']:7.1f} "
+        print(f"{row['plan']:<16} {row['mode']:<9} {row['trajectory_s']:7.1f} {row['sim_s']:7.1f} {row['wall_s']:7.1f} "
               f"{row['graph_real_time_factor']:8.2f} {row['loop_real_time_factor']:7.2f} {row['ratio']:6.2f}  {cpu}  "
               f"[graph {', '.join(f'{x:.2f}' for x in row['graph_factors'])}; "
               f"loop {', '.join(f'{x:.2f}' for x in row['loop_factors'])}]")
     if onboard:
         print(f"\non board, at real time (--real-time-factor 1): CPU per second of flight, % of one core; scaled = "
               f"on a machine whose Simulator.step takes {REFERENCE_STEP_MS} ms (ours: the loop's simulator stage)")
-        print(f"{'plan':<16} {'node':<18} {'CPU %':>6} {'scaled %':>9}  late periods")
+        print(f"{'plan':<16} {'mode':<9} {'process':<18} {'CPU %':>6} {'scaled %':>9}  late periods")
         for row in onboard:
             if "error" in row:
-                print(f"{row['plan']:<16} failed: {row['error']}")
+                print(f"{row['plan']:<16} {row['mode']:<9} failed: {row['error']}")
                 continue
             for i, (name, pct) in enumerate(row["cpu_percent"].items()):
                 late = f"{row['late_periods']} (simulator step {row['simulator_step_ms']:.3f} ms)" if i == 0 else ""
-                print(f"{row['plan'] if i == 0 else '':<16} {name:<18} {pct:6.2f} {pct * row['scale']:9.2f}  {late}")
+                print(f"{row['plan'] if i == 0 else '':<16} {row['mode'] if i == 0 else '':<9} {name:<18} "
+                      f"{pct:6.2f} {pct * row['scale']:9.2f}  {late}")
     print(f"load average after: {doc['load_average_after']:.2f}")
     return 0
 

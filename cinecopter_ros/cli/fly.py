@@ -15,8 +15,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from cinecopter_ros.cli.graph import (NodeSpec, add_foxglove_arguments, foxglove_node, load_graph, node_pid,
-                                      start_node, stop_node)
+from cinecopter_ros.cli.graph import (COMPOSED_NODES, CONTAINER, CONTAINER_SPEC, NodeSpec, add_composed_argument, add_foxglove_arguments,
+                                      foxglove_node, load_graph, node_pid, start_nodes, stop_node)
 from cinecopter_ros.cli.inputs import parse_vector, read_plan_file
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV, apply_scheduling
 from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
@@ -54,6 +54,7 @@ def add_parser(sub) -> None:
     p.add_argument("--run-dir", type=Path, default=None, help="node logs and PID files (default: next to the bag)")
     p.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of the whole flight (s)")
     p.add_argument("--json", action="store_true")
+    add_composed_argument(p)
     add_foxglove_arguments(p)
     p.set_defaults(func=run)
 
@@ -240,18 +241,19 @@ def run(args) -> int:
                             scheduling=env.get(SCHEDULING_ENV) or "inherited")
     code = EXIT_OK
     try:
-        for spec, ros_args in nodes:
-            start_node(run_dir, spec, env=env, extra_ros_args=ros_args)
-        code = _fly(text, nodes, run_dir, outcome, say, args.timeout - (time.monotonic() - started_at))
+        start_nodes(run_dir, nodes, env, composed=args.composed)
+        code = _fly(text, nodes, run_dir, outcome, say, args.timeout - (time.monotonic() - started_at), args.composed)
     except KeyboardInterrupt:
         code = EXIT_MISSION
         outcome.message = "interrupted"
     finally:
-        outcome.node_cpu_s = {spec.name: _cpu_seconds(node_pid(run_dir, spec)) for spec, _ in nodes}
+        outcome.node_cpu_s = {name: _cpu_seconds(pid) for name, pid in
+                              _by_process({spec.name: node_pid(run_dir, spec) for spec, _ in nodes}).items()}
         # the recorder last (it finalizes the bag when it stops), the simulator just before it: the bag also holds
         # what the autopilot did after a node died (its failsafe), and the teardown of the other nodes
         for spec, _ in reversed(nodes):
             stop_node(run_dir, spec, timeout=15.0)
+        stop_node(run_dir, CONTAINER_SPEC)  # its PID file (the process went with its first node)
     outcome.wall_time_s = time.monotonic() - started_at
     if code in (EXIT_OK, EXIT_MISSION) and args.bag.exists():
         outcome.add_summary(args.bag)
@@ -260,6 +262,14 @@ def run(args) -> int:
     else:
         _print_summary(outcome)
     return code
+
+
+def _by_process(pids: dict[str, int | None]) -> dict[str, int | None]:
+    """Node name -> PID, with the nodes that share a process (--composed) as one entry, the container's name."""
+    shared = {pid for pid in pids.values() if pid is not None and list(pids.values()).count(pid) > 1}
+    out = {name: pid for name, pid in pids.items() if pid not in shared}
+    out.update({CONTAINER: pid for pid in shared})
+    return out
 
 
 def _cpu_seconds(pid: int | None) -> float | None:
@@ -273,7 +283,7 @@ def _cpu_seconds(pid: int | None) -> float | None:
         return None
 
 
-def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: float) -> int:
+def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: float, composed: bool) -> int:
     import rclpy
 
     from cinecopter_msgs.msg import PlanningStatus
@@ -329,7 +339,8 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
         # Fly only once the recorder listens to the mission's streams, so the bag holds the whole flight, and the
         # nodes' streams are discovered (as this node sees the graph): a gimbal that meets the camera references
         # only mid-shot, or a camera controller that never saw the actual camera, would jump on a loaded machine.
-        names = {spec.name for spec, _ in nodes}
+        # Composed nodes take these topics from each other in their process, with no discovery to wait for.
+        names = {spec.name for spec, _ in nodes} - (set(COMPOSED_NODES) if composed else set())
         wanted = [(t, "recorder") for t in ("/mission/flat_setpoint", "/drone/odom")] + [
             (t, n) for t, n in (("/mission/flat_setpoint", "simulator"), ("/mission/flat_setpoint", "camera_controller"),
                                 ("/camera/reference", "simulator"), ("/camera/heading_reference", "simulator"),
@@ -342,6 +353,7 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
         flying_since = time.monotonic()
         pids = {spec.name: node_pid(run_dir, spec) for spec, _ in nodes}
         flying_pids.update({name: pid for name, pid in pids.items() if name in CRITICAL_NODES})
+        pids = _by_process(pids)
         cpu_before = {name: _cpu_seconds(pid) for name, pid in pids.items()}
         try:
             ok, message, last = mission.start(

@@ -33,6 +33,13 @@ class NodeSpec:
 FOXGLOVE_BRIDGE = NodeSpec("foxglove_bridge", "cinecopter_ros.nodes.foxglove_bridge", "foxglove_bridge.yaml")
 
 
+def add_composed_argument(p) -> None:
+    """`--composed`, the same on `graph up` and `fly`."""
+    p.add_argument("--composed", action="store_true",
+                   help="run the 100 Hz chain (" + ", ".join(COMPOSED_NODES) + ") in one process on one executor "
+                        "instead of a process per node")
+
+
 def add_foxglove_arguments(p) -> None:
     """`--foxglove [PORT]` and `--foxglove-host`, the same on `graph up` and `fly`."""
     from cinecopter_ros.viz.foxglove_server import DEFAULT_HOST, DEFAULT_PORT
@@ -93,6 +100,64 @@ def start_node(rundir: Path, spec: NodeSpec, env: dict | None = None, extra_ros_
     return proc.pid
 
 
+#: The nodes `--composed` runs in one process: the 100 Hz chain between the clock and the references it waits for
+#: (and the subjects it films). The planner and the server stay apart (an IPOPT solve holds Python's interpreter lock
+#: for up to seconds, which would stall the chain), the recorder too (its bag survives whatever kills the others).
+COMPOSED_NODES = ("simulator", "mission_executor", "camera_controller", "attitude_fusion", "target_node")
+#: The composed process's own name: its log and PID file in the run directory.
+CONTAINER = "flight_chain"
+#: The container as a node spec: `graph down` and `status` find and stop it by its PID file like any node.
+CONTAINER_SPEC = NodeSpec(CONTAINER, "cinecopter_ros.nodes.container", "")
+
+
+def start_composed(rundir: Path, members: list[tuple[NodeSpec, list[str]]], env: dict | None = None) -> int:
+    """Start ``members`` in one process (nodes/container.py); return its PID.
+
+    Each member gets a PID file with that PID (the container's command line names every member's module, so
+    :func:`node_pid` finds each as running) and a log that is a link to the container's: everything that finds a
+    node by name (`graph status`, `fly`'s watch, the chaos tools) works unchanged, and stopping any member stops
+    them all.
+    """
+    pids = [node_pid(rundir, spec) for spec, _ in members]
+    if pids and all(pid is not None and pid == pids[0] for pid in pids):
+        return pids[0]
+    rundir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "cinecopter_ros.nodes.container"]
+    for spec, ros_args in members:
+        if spec.extra_args:
+            raise ValueError(f"{spec.name}: module arguments {spec.extra_args} cannot be composed")
+        cmd += ["--node", spec.name, spec.module, str(config_dir() / spec.params), *ros_args]
+    node_env = dict(os.environ if env is None else env)
+    node_env.setdefault("CINECOPTER_RUN_DIR", str(rundir))
+    node_env["PYTHONUNBUFFERED"] = "1"
+    log_path = rundir / f"{CONTAINER}.log"
+    with open(log_path, "ab") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                env=node_env, start_new_session=True, cwd=rundir)
+    for spec, _ in [(CONTAINER_SPEC, None), *members]:
+        (rundir / f"{spec.name}.pid").write_text(f"{proc.pid}\n")
+        if spec is not CONTAINER_SPEC:
+            link = rundir / f"{spec.name}.log"
+            link.unlink(missing_ok=True)
+            link.symlink_to(log_path.name)
+    return proc.pid
+
+
+def start_nodes(rundir: Path, nodes: list[tuple[NodeSpec, list[str]]], env: dict | None = None,
+                composed: bool = False) -> dict[str, int]:
+    """Start each node in its own process, or with ``composed`` the :data:`COMPOSED_NODES` among them in one;
+    return each node's PID."""
+    chain = [(spec, a) for spec, a in nodes if composed and spec.name in COMPOSED_NODES]
+    pids = {}
+    if chain:
+        pid = start_composed(rundir, chain, env)
+        pids.update({spec.name: pid for spec, _ in chain})
+    for spec, ros_args in nodes:
+        if spec.name not in pids:
+            pids[spec.name] = start_node(rundir, spec, env=env, extra_ros_args=ros_args)
+    return pids
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -131,16 +196,19 @@ def stop_node(rundir: Path, spec: NodeSpec, timeout: float = 10.0) -> bool:
     return True
 
 
-def up(specs: list[NodeSpec], rundir: Path, extra_ros_args: dict[str, list[str]] | None = None) -> dict[str, int]:
+def up(specs: list[NodeSpec], rundir: Path, extra_ros_args: dict[str, list[str]] | None = None,
+       composed: bool = False) -> dict[str, int]:
     # the default graph runs the simulator in lockstep, as `fly` does: the same scheduling policy (ros/scheduling.py)
     env = dict(os.environ)
     env.setdefault(SCHEDULING_ENV, "batch")
     extra = extra_ros_args or {}
-    return {spec.name: start_node(rundir, spec, env=env, extra_ros_args=extra.get(spec.name)) for spec in specs}
+    return start_nodes(rundir, [(spec, extra.get(spec.name, [])) for spec in specs], env, composed)
 
 
 def down(specs: list[NodeSpec], rundir: Path) -> dict[str, bool]:
-    return {spec.name: stop_node(rundir, spec) for spec in reversed(specs)}
+    # composed nodes share a process: the first one stopped stops the others, which were running all the same
+    running = {spec.name: node_pid(rundir, spec) is not None for spec in specs}
+    return {spec.name: stop_node(rundir, spec) or running[spec.name] for spec in reversed(specs)}
 
 
 def status(specs: list[NodeSpec], rundir: Path) -> dict[str, int | None]:
@@ -153,6 +221,7 @@ def add_parser(sub) -> None:
     p.add_argument("--run-dir", type=Path, default=None, help="PID files and logs (default: $CINECOPTER_RUN_DIR or ./runs/graph)")
     p.add_argument("--graph", type=Path, default=None, help="graph file (default: config/graph.yaml)")
     p.add_argument("--json", action="store_true")
+    add_composed_argument(p)
     add_foxglove_arguments(p)
     p.set_defaults(func=run)
 
@@ -179,8 +248,8 @@ def _bridge_listening(rundir: Path, log_offset: int, timeout: float = 30.0) -> b
 def _graph_specs(args, rundir: Path) -> list[NodeSpec]:
     """The graph's nodes, plus the Foxglove bridge when it runs (`down` and `status` find it by its PID file)."""
     specs = load_graph(args.graph)
-    if args.action != "up" and (rundir / f"{FOXGLOVE_BRIDGE.name}.pid").exists():
-        specs.append(FOXGLOVE_BRIDGE)
+    if args.action != "up":
+        specs += [s for s in (FOXGLOVE_BRIDGE, CONTAINER_SPEC) if (rundir / f"{s.name}.pid").exists()]
     return specs
 
 
@@ -201,7 +270,7 @@ def run(args) -> int:
             extra[bridge[0].name] = bridge[1]
         bridge_log = rundir / f"{FOXGLOVE_BRIDGE.name}.log"
         log_offset = bridge_log.stat().st_size if bridge_log.exists() else 0
-        result = up(specs, rundir, extra)
+        result = up(specs, rundir, extra, composed=args.composed)
         if bridge is not None and not _bridge_listening(rundir, log_offset):
             down(specs, rundir)  # no half-started graph: the user asked for a live view and gets a clear error
             print(f"error: the Foxglove bridge did not start on {args.foxglove_host}:{args.foxglove}, graph stopped; "

@@ -34,8 +34,8 @@ def _key(stamp) -> tuple:
 
 
 class AttitudeFusionNode(Node):
-    def __init__(self):
-        super().__init__("attitude_fusion")
+    def __init__(self, **options):
+        super().__init__("attitude_fusion", **options)
         drone = str(self.declare_parameter("drone", "bebop2").value)
         method = str(self.declare_parameter("method", "auto").value)
         drag = bool(self.declare_parameter("drag", True).value)
@@ -128,6 +128,10 @@ class AttitudeFusionNode(Node):
             self.last_warn = now
             self.get_logger().warning("attitude fusion singular: last attitude held" if out.held
                                       else f"gimbal command clamped: {out.gimbal.message}")
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = AttitudeFusionNode
 
 
 def main(args=None) -> int:

@@ -29,6 +29,7 @@ from cinecopter_ros.camera.subject import SubjectTracker
 from cinecopter_ros.profiles import find_config_file, load_profile
 from cinecopter_ros.mission.latch import FlightLatch, keeps_references
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
+from cinecopter_ros.ros.intra_process import local_subscribers
 from cinecopter_ros.ros.cdr import subscribe_decoded
 from cinecopter_ros.ros.stamps import stamp_seconds, to_time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
@@ -39,8 +40,8 @@ from cinecopter_ros.quaternion import matrix_from_xyzw, xyzw_from_matrix
 
 
 class CameraControllerNode(Node):
-    def __init__(self):
-        super().__init__("camera_controller")
+    def __init__(self, **options):
+        super().__init__("camera_controller", **options)
         path = str(self.declare_parameter("mpc_config", "").value) or str(find_config_file("camera_mpc.yaml") or "")
         self.config = CameraControlConfig.from_yaml(path) if path else CameraControlConfig()
         self.default_drone = str(self.declare_parameter("drone", "").value)
@@ -273,7 +274,8 @@ class CameraControllerNode(Node):
         films = {(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic("/camera/pose")}
         for pub, topic in ((self.camera_pub, "/camera/reference"), (self.heading_pub, "/camera/heading_reference")):
             subs = self.get_subscriptions_info_by_topic(topic)
-            if not films & {(i.node_namespace, i.node_name) for i in subs} or pub.get_subscription_count() < len(subs):
+            takers = {(i.node_namespace, i.node_name) for i in subs} | local_subscribers(self, topic)
+            if not films & takers or pub.get_subscription_count() < len(subs):
                 return f"the camera's node subscribes to {topic}"
         return ""
 
@@ -336,6 +338,10 @@ class CameraControllerNode(Node):
             c.orientation.x, c.orientation.y, c.orientation.z, c.orientation.w = map(float, orientation_xyzw)
             self.camera_pub.publish(c)  # first: the fusion node fuses when the heading of this stamp arrives
         self.heading_pub.publish(h)
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = CameraControllerNode
 
 
 def main(args=None) -> int:

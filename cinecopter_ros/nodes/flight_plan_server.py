@@ -31,8 +31,8 @@ from cinecopter_ros.ros.runner import run_node
 
 
 class FlightPlanServer(Node):
-    def __init__(self):
-        super().__init__("flight_plan_server")
+    def __init__(self, **options):
+        super().__init__("flight_plan_server", **options)
         store_dir = self.declare_parameter("store_dir", "").value or str(run_dir() / "plans")
         self.max_waypoints = int(self.declare_parameter("max_waypoints", 500).value)
         self.default_drone = str(self.declare_parameter("default_drone", "bebop2").value)
@@ -213,6 +213,10 @@ class FlightPlanServer(Node):
             response.message = f"{request.plan_id} is active (a mission under way keeps its plan until it ends)"
         self.publish_active(flown_id)
         return response
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = FlightPlanServer
 
 
 def main(args=None) -> int:

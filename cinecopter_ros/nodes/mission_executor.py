@@ -82,8 +82,8 @@ _RESERVED = object()  # goal accepted, execute() not started yet (compared with 
 
 
 class MissionExecutorNode(Node):
-    def __init__(self):
-        super().__init__("mission_executor")
+    def __init__(self, **options):
+        super().__init__("mission_executor", **options)
         self.approach_speed = float(self.declare_parameter("approach_speed", 1.0).value)
         self.goal_wait = float(self.declare_parameter("goal_wait", 10.0).value)
         period = 1.0 / float(self.declare_parameter("rate", 100.0).value)
@@ -534,6 +534,10 @@ class MissionExecutorNode(Node):
                                                next_waypoint=mission.next_waypoint(ref.trajectory_time),
                                                plan_id=plan_id, provisional_tails=mission.provisional_tails)
             goal_handle.publish_feedback(feedback)
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = MissionExecutorNode
 
 
 def main(args=None) -> int:

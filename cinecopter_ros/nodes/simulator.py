@@ -79,8 +79,8 @@ def tf_message(stamp, transforms) -> TFMessage:
 
 
 class SimulatorNode(Node):
-    def __init__(self):
-        super().__init__("simulator", parameter_overrides=[Parameter("use_sim_time", value=False)])
+    def __init__(self, **options):
+        super().__init__("simulator", parameter_overrides=[Parameter("use_sim_time", value=False)], **options)
         self.period = float(self.declare_parameter("period", 0.01).value)
         self.rtf = float(self.declare_parameter("real_time_factor", 0.0).value)
         self.idle_rtf = float(self.declare_parameter("idle_real_time_factor", 1.0).value)
@@ -290,6 +290,10 @@ class SimulatorNode(Node):
     def close(self) -> None:
         self.running = False
         self.thread.join(timeout=2.0)
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = SimulatorNode
 
 
 def main(args=None) -> int:

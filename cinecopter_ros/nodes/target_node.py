@@ -22,8 +22,8 @@ from cinecopter_ros.sim.subject_path import SubjectPathError, parse_targets
 
 
 class TargetNode(Node):
-    def __init__(self):
-        super().__init__("target_node")
+    def __init__(self, **options):
+        super().__init__("target_node", **options)
         entries = [str(e) for e in self.declare_parameter("targets", [""]).value]
         rate = float(self.declare_parameter("rate", 30.0).value)
         if not rate > 0:
@@ -63,6 +63,10 @@ class TargetNode(Node):
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in p)
             pose.pose.orientation.w = 1.0
             self.pubs[name].publish(pose)
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = TargetNode
 
 
 def main(args=None) -> int:

@@ -71,8 +71,8 @@ class Stream:
 
 
 class TrajectoryPlannerNode(Node):
-    def __init__(self):
-        super().__init__("trajectory_planner")
+    def __init__(self, **options):
+        super().__init__("trajectory_planner", **options)
         self.backend = str(self.declare_parameter("backend", "bspline").value)
         if self.backend not in BACKENDS:
             raise ValueError(f"parameter backend: {self.backend!r} is not one of {sorted(BACKENDS)}")
@@ -290,6 +290,10 @@ def _start_state(point: SplicePoint) -> StartState:
 def _prepend(first, rest):
     yield first
     yield from rest
+
+
+#: The class nodes/container.py builds when it composes this node into one process with others.
+NODE = TrajectoryPlannerNode
 
 
 def main(args=None) -> int:

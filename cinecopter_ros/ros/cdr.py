@@ -41,7 +41,10 @@ def decoder(msg_type) -> Callable[[bytes], object]:
 def subscribe_decoded(node, msg_type, topic: str, callback, qos, **kwargs):
     """``node.create_subscription`` whose callback gets the rosbags-decoded message (see the module docstring)."""
     decode = decoder(msg_type)
-    return node.create_subscription(msg_type, topic, lambda data: callback(decode(data)), qos, raw=True, **kwargs)
+    make = lambda: node.create_subscription(  # noqa: E731
+        msg_type, topic, lambda data: callback(decode(data)), qos, raw=True, **kwargs)
+    bus = getattr(node, "intra_process", None)  # composed (ros/intra_process.py): message objects, same fields
+    return make() if bus is None else bus.subscribe(node, node.resolve_topic_name(topic), callback, qos, make)
 
 
 class _ClockMessage:

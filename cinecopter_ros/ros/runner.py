@@ -52,6 +52,18 @@ def make_executor(kind: str | None = None, context=None):
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, executor_kind: str | None = None) -> int:
     """Create the node with ``factory`` and spin it until SIGINT/SIGTERM; return the exit code."""
+    return run_nodes([factory], args, executor_kind)
+
+
+def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None,
+              executor_kind: str | None = None, started: Callable[[list[Node], object], None] | None = None) -> int:
+    """Create the nodes in order and spin them on one executor until SIGINT/SIGTERM; return the exit code.
+
+    One factory is a node's own process; several are a composed process (nodes/container.py). A node that fails
+    to start, or a callback that raises, ends the whole process with the traceback and exit code 1: composed nodes
+    go down together and loudly, so that whoever watches the process (``fly``, ``graph status``) sees them gone.
+    ``started(nodes, executor)`` runs once all are built and added to the executor, before they spin.
+    """
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID` prints every thread's stack: a hung node tells where
     error = scheduling_error()
     if error:
@@ -61,14 +73,18 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, executo
     # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a context shutdown;
     # a Python-level handler would only run once the executor's wait returns. The loop re-checks the context
     # because an EventsExecutor's spin does not return on shutdown by itself.
-    node = None
+    nodes: list[Node] = []
     code = 0
     executor = None
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
         settle_garbage_collector()
         executor = make_executor(executor_kind)
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
+        if started is not None:
+            started(nodes, executor)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -80,13 +96,15 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, executo
         print(f"fatal: {type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, "close", None)
             if close is not None:
                 close()
             if executor is not None:
                 executor.remove_node(node)
-                executor.shutdown()
+        if executor is not None:
+            executor.shutdown()
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return code
