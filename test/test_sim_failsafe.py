@@ -5,28 +5,70 @@ import numpy as np
 import pytest
 
 from cinecopter_ros.sim.controller import FlatSetpoint
-from cinecopter_ros.sim.failsafe import (HOLD_JUMP, HOLD_MISSING, HOLD_NAN, HOVER_STALE, OK, HeadingSelector,
-                                         SetpointGuard)
+from cinecopter_ros.sim.failsafe import (HOLD_JUMP, HOLD_MISSING, HOLD_NAN, HOVER_STALE, OK, BrakingStop,
+                                         HeadingSelector, SetpointGuard, slowing_extrapolation)
 
 
-def test_guard_extrapolates_then_hovers_ahead_of_a_moving_drone():
+def test_guard_extrapolates_then_brakes_a_moving_drone_to_rest_ahead():
     g = SetpointGuard(stale_timeout=0.5, brake_deceleration=1.0)
     sp = FlatSetpoint([0, 0, 2], [2, 0, 0], [0, 0, 0])
     assert g.submit(sp, 10.0) == OK
     out = g.current(10.2, [0.4, 0, 2], [2, 0, 0])
     assert out.status == HOLD_MISSING and not out.failsafe
-    np.testing.assert_allclose(out.setpoint.position, [0.4, 0, 2])
+    # riding out the missing samples along the setpoint's path: exactly for 0.1 s, then slowing at 1 m/s^2
+    # (0.4 - 0.1^2 / 2)
+    np.testing.assert_allclose(out.setpoint.position, [0.395, 0, 2])
+    np.testing.assert_allclose(out.setpoint.velocity, [1.9, 0, 0])
     out = g.current(10.51, [1.02, 0, 2], [2, 0, 0])
     assert out.status == HOVER_STALE and out.failsafe
-    # stop point of a 1 m/s^2 brake from 2 m/s: 2 m ahead
-    np.testing.assert_allclose(out.setpoint.position, [3.02, 0, 2])
-    np.testing.assert_allclose(out.setpoint.velocity, 0.0)
-    # the hover point is latched, and a fresh setpoint ends the failsafe
-    assert g.current(11.0, [2.0, 0, 2], [1, 0, 0]).setpoint.position[0] == pytest.approx(3.02)
-    # a setpoint far from the hover point is a jump even after the failsafe; one near it ends the failsafe
-    assert g.submit(FlatSetpoint([8.0, 0, 2]), 11.0) == HOLD_JUMP
-    assert g.submit(FlatSetpoint([2.9, 0, 2]), 11.0) == OK
-    assert g.current(11.0, [2.5, 0, 2], [0, 0, 0]).status == OK
+    # the stop starts from the drone's state, with its velocity and the deceleration as feedforward
+    np.testing.assert_allclose(out.setpoint.position, [1.02, 0, 2])
+    np.testing.assert_allclose(out.setpoint.velocity, [2, 0, 0])
+    np.testing.assert_allclose(out.setpoint.acceleration, [-1, 0, 0])
+    mid = g.current(11.51, [2.5, 0, 2], [1, 0, 0]).setpoint  # 1 s in: 1 m/s, 1.5 m further
+    np.testing.assert_allclose(mid.position, [2.52, 0, 2])
+    np.testing.assert_allclose(mid.velocity, [1, 0, 0])
+    # at rest where a 1 m/s^2 brake from 2 m/s stops: 2 m ahead, latched whatever the drone does
+    for t in (12.51, 14.0):
+        rest = g.current(t, [2.0, 0, 2], [0.3, 0, 0]).setpoint
+        np.testing.assert_allclose(rest.position, [3.02, 0, 2])
+        np.testing.assert_allclose(rest.velocity, 0.0)
+        np.testing.assert_allclose(rest.acceleration, 0.0)
+    # a setpoint far from the stop is a jump even after the failsafe; one near it ends the failsafe
+    assert g.submit(FlatSetpoint([8.0, 0, 2]), 14.0) == HOLD_JUMP
+    assert g.submit(FlatSetpoint([2.9, 0, 2]), 14.0) == OK
+    assert g.current(14.0, [2.5, 0, 2], [0, 0, 0]).status == OK
+
+
+def test_riding_out_slows_along_the_setpoints_own_curve_and_a_late_sample_costs_nothing():
+    # on a circle of radius 2 at 2 m/s (centripetal 2 m/s^2 towards -y): the path curves, the speed falls
+    sp = FlatSetpoint([0, 0, 2], [2, 0, 0], [0, -2, 0])
+    for age in (0.01, 0.05, 0.1):  # late samples: the exact extrapolation, feedforward included
+        late, exact = slowing_extrapolation(sp, age, 3.0), sp.extrapolated(age)
+        for name in ("position", "velocity", "acceleration"):
+            np.testing.assert_allclose(getattr(late, name), getattr(exact, name))
+    ahead = [slowing_extrapolation(sp, t, 3.0) for t in np.arange(0.1, 1.2, 0.01)]
+    speed = np.array([np.linalg.norm(a.velocity) for a in ahead])
+    assert np.all(np.diff(speed) <= 1e-9) and speed[-1] == 0.0  # slows down to rest
+    rest = ahead[-1].position
+    start = sp.extrapolated(0.1)
+    np.testing.assert_allclose(rest, start.extrapolated(np.linalg.norm(start.velocity) / 6.0).position)
+    assert rest[1] < -0.05  # on the curve, not straight ahead
+
+
+def test_braking_stop_is_continuous_and_rests_at_the_stopping_distance():
+    stop = BrakingStop(0.0, np.array([1.0, 2.0, 3.0]), np.array([3.0, -4.0, 0.0]), 2.5)  # 5 m/s
+    assert stop.duration == pytest.approx(2.0)
+    np.testing.assert_allclose(stop.rest, [1.0 + 3.0, 2.0 - 4.0, 3.0])  # 5^2 / (2 * 2.5) = 5 m along v
+    t = np.linspace(0.0, 3.0, 301)
+    p = np.array([stop.at(x).position for x in t])
+    v = np.array([stop.at(x).velocity for x in t])
+    np.testing.assert_allclose(np.diff(p, axis=0) / 0.01, (v[1:] + v[:-1]) / 2, atol=1e-9)  # v is p's derivative
+    speed = np.linalg.norm(v, axis=1)
+    assert np.all(np.diff(speed) <= 1e-12) and speed[-1] == 0.0
+    assert np.abs(np.diff(speed) / 0.01).max() == pytest.approx(2.5, rel=1e-6)
+    still = BrakingStop(0.0, np.array([1.0, 1.0, 1.0]), np.zeros(3), 3.0)
+    np.testing.assert_allclose(still.at(0.0).position, [1, 1, 1])
 
 
 def test_guard_refuses_nan_inf_and_jumps_and_counts_them():

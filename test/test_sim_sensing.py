@@ -156,7 +156,7 @@ def test_perfect_sensing_flies_on_the_true_state():
 
 
 def test_a_sensor_dropout_holds_hover_on_the_last_estimate_and_says_so():
-    """0.5 s without fixes at 2 m/s: the failsafe brakes to hover ahead on its dead-reckoned estimate, holds while
+    """0.5 s without fixes at 2 m/s: the failsafe brakes to a hover ahead on its dead-reckoned estimate, holds while
     blind, and takes the reference stream back only when the stream reaches the point where it holds."""
     true = QuadrotorParams.from_dict(PHYSICAL["bebop2"])
     sim = Simulator(true, home=(0.0, 0.0, 3.0), sensing=FUSED, mismatch=Mismatch(0.03, 0.05, 0.05), seed=2,
@@ -179,20 +179,23 @@ def test_a_sensor_dropout_holds_hover_on_the_last_estimate_and_says_so():
     assert 4.0 + FUSED.fix_timeout - 0.03 <= first <= 4.0 + FUSED.fix_timeout + FUSED.latency + 0.03
     assert all(log[i][2] for i in np.nonzero(lost)[0])  # failsafe flag with the status
     assert all(e[1] == OK for e in log if e[0] < 3.9)
-    # while the failsafe holds, it flies one hover point, ahead by the braking distance (2 m/s at 1 m/s^2: 2 m)
+    # while the failsafe holds, it brakes straight ahead along the estimate's velocity (2 m/s at 4 m/s^2: to rest
+    # 0.5 m ahead), at a constant deceleration
     hold = flown[lost]
-    assert np.ptp(hold, axis=0).max() < 1e-12
-    ahead = hold[0, 0] - estimate[np.nonzero(lost)[0][0] - 1, 0]
-    assert 1.5 < ahead < 2.5, ahead
+    steps = np.diff(hold[:, 0])
+    assert np.all(steps >= -1e-12) and np.all(np.diff(steps) <= 1e-9) and np.ptp(hold[:, 1:], axis=0).max() < 0.01
+    ahead = hold[-1, 0] - estimate[np.nonzero(lost)[0][0] - 1, 0]
+    assert 0.2 < ahead < 0.8, ahead
+    rest = hold[-1]
     blind = (times >= 4.0) & (times < 4.5)
     error_blind = np.linalg.norm(truth[blind] - estimate[blind], axis=1).max()
     # the stream is taken back once the reference reaches the hold point, not before
     back = next(i for i in range(len(log)) if times[i] > first and log[i][1] == OK)
-    assert abs(log[back][7] - hold[0, 0]) <= 0.5 + 1e-9
+    assert abs(log[back][7] - rest[0]) <= 0.5 + 1e-9
     assert not any(log[i][1] == OK for i in range(np.nonzero(lost)[0][0], back))
     late = times > times[back] + 3.0
     tracking_after = np.abs(truth[late, 0] - np.array([e[7] for e in log])[late]).max()
-    print(f"dropout at 4 s: failsafe at {first:.2f} s, hold point {ahead:.2f} m ahead, estimate error while blind "
+    print(f"dropout at 4 s: failsafe at {first:.2f} s, braked {ahead:.2f} m ahead, estimate error while blind "
           f"at most {error_blind:.3f} m, stream taken back at {times[back]:.2f} s, tracking 3 s later "
           f"{tracking_after:.3f} m")
     assert error_blind < 0.15

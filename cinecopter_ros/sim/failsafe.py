@@ -1,8 +1,8 @@
 """Failsafes between the references coming over ROS and the flight controller (issue 5, "Bad input and faults").
 
 - `SetpointGuard`: refuses NaN/Inf and jumps, rides out a refused or missing sample on the Taylor extrapolation of
-  the last good one ("hold the last safe state"), and switches to a hover failsafe (brake and hold) once the last
-  good setpoint is older than 0.5 s of simulation time. Every decision is reported in `status`.
+  the last good one ("hold the last safe state"), slowing down along it (`slowing_extrapolation`), and switches to a hover failsafe (brake and hold, `BrakingStop`)
+  once the last good setpoint is older than 0.5 s of simulation time. Every decision is reported in `status`.
 - `HeadingSelector`: uses the camera controller's heading while it is alive, else the heading of /mission/setpoint,
   and turns smoothly (rate-limited) whenever the source changes or jumps.
 """
@@ -25,6 +25,84 @@ HOVER_NONE = "hover_failsafe:no_setpoint"
 HOVER_NO_FIX = "hover_failsafe:no_position_fix"
 
 
+@dataclass(frozen=True)
+class BrakingStop:
+    """The hover failsafe's reference: from the drone's position p0 and velocity v0 at t0, a constant deceleration
+    along -v0 to rest, then a hover there.
+
+    Why a braking trajectory, not a hover point placed at the stopping distance: a controller handed a far point at
+    zero velocity first accelerates towards it (its position error outweighs its velocity error), then overshoots;
+    at a corner that carried the drone past the waypoint and out of the corridor by 1.7 m (chaos flights, example 1
+    with the references cut at 6.5 s). Flown with its velocity and deceleration as feedforward, the stop is the
+    shortest one the deceleration allows.
+    """
+
+    t0: float
+    p0: np.ndarray
+    v0: np.ndarray
+    deceleration: float
+
+    @property
+    def duration(self) -> float:
+        return float(np.linalg.norm(self.v0)) / self.deceleration
+
+    @property
+    def rest(self) -> np.ndarray:
+        """Where the drone comes to rest: p0 + v0 |v0| / (2 a)."""
+        return self.p0 + self.v0 * (self.duration / 2)
+
+    def at(self, t: float) -> FlatSetpoint:
+        speed = float(np.linalg.norm(self.v0))
+        if speed < 1e-6 or t - self.t0 >= self.duration:
+            return FlatSetpoint.hover(self.rest)
+        tau = max(0.0, t - self.t0)
+        brake = -self.v0 / speed * self.deceleration
+        return FlatSetpoint(self.p0 + self.v0 * tau + brake * tau**2 / 2, self.v0 + brake * tau, brake)
+
+
+#: s a stop lasts at least: below 2 m/s at 4 m/s^2 the deceleration is |v| / 0.5 s, so that a drone barely moving
+#: (its estimate's noise, a reference creeping) is not handed a full brake's acceleration in a random direction
+#: (at 3 m/s^2 a 17 degree step of the thrust direction: 0.28 rad in test_flight_faults).
+MIN_STOP_S = 0.5
+
+
+def stop_deceleration(deceleration: float, speed: float) -> float:
+    """The deceleration a stop from ``speed`` uses: ``deceleration``, or less so that it lasts MIN_STOP_S."""
+    return min(float(deceleration), float(speed) / MIN_STOP_S)
+
+
+#: s of missing samples ridden out at full speed before the guard slows down: late periods of a loaded graph (a few
+#: periods) fly the exact extrapolation, with no deceleration in the feedforward.
+SLOWING_AFTER = 0.1
+
+
+def slowing_extrapolation(setpoint: FlatSetpoint, age: float, deceleration: float,
+                          after: float = SLOWING_AFTER) -> FlatSetpoint:
+    """The last good setpoint extrapolated by ``age`` s along its own Taylor path: exactly for the first ``after``
+    s, then with the speed along that path falling at ``deceleration`` (time scaled from there: tau' = 1 - k u,
+    k = deceleration / |v|, u = age - after, down to rest).
+
+    Why slow down while riding out missing samples: references that stop for good are then met by a drone already
+    slowing, so the hover failsafe at 0.5 s has little speed left to brake away; at a corner that is what keeps the
+    stop inside the corridor (test_sim_failsafe_corners.py). The jerk and snap are scaled by tau'^3 and tau'^4
+    only (their tau'' terms left out): feedforward.
+    """
+    if age <= after or deceleration <= 0:
+        return setpoint.extrapolated(age)
+    start = setpoint.extrapolated(after)
+    speed = float(np.linalg.norm(start.velocity))
+    if speed < 1e-6:
+        return setpoint.extrapolated(age)
+    k = stop_deceleration(deceleration, speed) / speed
+    u = age - after
+    if u >= 1.0 / k:
+        return FlatSetpoint.hover(start.extrapolated(1.0 / (2 * k)).position)
+    rate = 1.0 - k * u
+    e = start.extrapolated(u - k * u**2 / 2)
+    return FlatSetpoint(e.position, e.velocity * rate, e.acceleration * rate**2 - e.velocity * k, e.jerk * rate**3,
+                        e.snap * rate**4)
+
+
 @dataclass
 class GuardOutput:
     setpoint: FlatSetpoint
@@ -38,16 +116,20 @@ class SetpointGuard:
     Args:
         stale_timeout: sim seconds after the last good setpoint before the hover failsafe (issue: 0.5 s).
         max_jump: metres a new setpoint may differ from the extrapolation of the previous good one.
-        brake_deceleration: m/s^2 used to place the hover point ahead of a moving drone (smooth stop).
+        brake_deceleration: m/s^2 of the slowing down while missing samples are ridden out (after 0.1 s) and of the
+            hover failsafe's stop (:class:`BrakingStop`). 4 m/s^2, four times the plans' default style bound: an
+            emergency stop both airframes fly within their tilt (about 22 degrees), short enough that references
+            cut at any instant of the corner sweep (test_sim_failsafe_corners.py) leave the drone within 0.31 m of
+            its leg's corridor (3 m/s^2: 0.48 m).
     """
 
-    def __init__(self, stale_timeout: float = 0.5, max_jump: float = 0.5, brake_deceleration: float = 1.0):
+    def __init__(self, stale_timeout: float = 0.5, max_jump: float = 0.5, brake_deceleration: float = 4.0):
         self.stale_timeout = float(stale_timeout)
         self.max_jump = float(max_jump)
         self.brake_deceleration = float(brake_deceleration)
         self._good: FlatSetpoint | None = None
         self._good_time: float | None = None
-        self._hover: FlatSetpoint | None = None
+        self._hover: BrakingStop | None = None
         self._hover_reason = HOVER_STALE
         self._held = False  # a hold() in force: no setpoint is taken until release()
         self._pending_status = OK
@@ -64,9 +146,9 @@ class SetpointGuard:
         if self._hover is not None:
             # Hovering after a failsafe: a stream may resume only from where the drone holds (a new mission starts
             # with its approach leg there), never with a jump that the failsafe would otherwise let through.
-            pred = self._hover
+            pred = self._hover.at(stamp)
         elif self._good is not None:
-            pred = self._good.extrapolated(max(0.0, stamp - self._good_time))
+            pred = slowing_extrapolation(self._good, max(0.0, stamp - self._good_time), self.brake_deceleration)
         else:
             pred = None
         if pred is not None:
@@ -80,11 +162,11 @@ class SetpointGuard:
         self._pending_status = OK
         return OK
 
-    def hold(self, reason: str, position, velocity) -> None:
+    def hold(self, reason: str, now: float, position, velocity) -> None:
         """Hover failsafe for a reason outside the setpoint stream (HOVER_NO_FIX): brake and hold from here; the
         stream resumes only from where the drone holds, as after a stale setpoint."""
         if self._hover is None:
-            self._hover = self._hover_point(position, velocity)
+            self._hover = self._stop(now, position, velocity)
         self._hover_reason = reason
         self._held = True
 
@@ -96,28 +178,25 @@ class SetpointGuard:
         """The setpoint to fly at sim time `now`, given the drone's position and velocity (for the hover point)."""
         if self._good is None:
             if self._hover is None:
-                self._hover = self._hover_point(position, velocity)
-            return GuardOutput(self._hover, HOVER_NONE if self._hover_reason == HOVER_STALE else self._hover_reason,
-                               True)
+                self._hover = self._stop(now, position, velocity)
+            return GuardOutput(self._hover.at(now),
+                               HOVER_NONE if self._hover_reason == HOVER_STALE else self._hover_reason, True)
         age = now - self._good_time
         if age > self.stale_timeout or self._hover is not None:
             if self._hover is None:
-                self._hover = self._hover_point(position, velocity)
+                self._hover = self._stop(now, position, velocity)
                 self._hover_reason = HOVER_STALE
-            return GuardOutput(self._hover, self._hover_reason, True)
+            return GuardOutput(self._hover.at(now), self._hover_reason, True)
         status = self._pending_status
         if age > 1e-9 and status == OK:
             status = HOLD_MISSING
-        sp = self._good if age <= 1e-9 else self._good.extrapolated(age)
+        sp = self._good if age <= 1e-9 else slowing_extrapolation(self._good, age, self.brake_deceleration)
         return GuardOutput(sp, status, False)
 
-    def _hover_point(self, position, velocity) -> FlatSetpoint:
-        # Stop where a constant deceleration would bring the drone to rest, so braking is smooth, not a snap-back.
-        p = np.asarray(position, dtype=float)
-        v = np.asarray(velocity, dtype=float)
-        s = float(np.linalg.norm(v))
-        ahead = v * (s / (2 * self.brake_deceleration)) if s > 1e-6 else np.zeros(3)
-        return FlatSetpoint.hover(p + ahead)
+    def _stop(self, now: float, position, velocity) -> BrakingStop:
+        v = np.asarray(velocity, dtype=float).copy()
+        return BrakingStop(float(now), np.asarray(position, dtype=float).copy(), v,
+                           max(1e-9, stop_deceleration(self.brake_deceleration, float(np.linalg.norm(v)))))
 
 
 class HeadingSelector:

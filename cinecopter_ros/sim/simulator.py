@@ -73,7 +73,7 @@ class Autopilot:
     def update(self, x: np.ndarray, now: float, dt: float, fix_age: float = 0.0) -> AutopilotOutput:
         lost = fix_age > self.fix_timeout
         if lost:
-            self.guard.hold(HOVER_NO_FIX, x[0:3], x[3:6])
+            self.guard.hold(HOVER_NO_FIX, now, x[0:3], x[3:6])
         elif self.fix_lost:
             self.guard.release()
         self.fix_lost = lost

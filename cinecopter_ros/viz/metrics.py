@@ -167,7 +167,7 @@ def poi_framing_errors(data) -> tuple[np.ndarray, np.ndarray]:
     return cp.t[ok], angle_between(optical_axes(cp["quat"][ok]), targets[ok] - cp["pos"][ok])
 
 
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance of points to the segment [a, b] (the corridor's axis, clamped at its ends)."""
     d = b - a
     length2 = float(d @ d)
@@ -182,7 +182,7 @@ def corridor_margins(data, positions: np.ndarray, legs: np.ndarray) -> np.ndarra
         on = legs == leg.index
         if leg.is_hold or leg.corridor_radius <= 0 or not on.any():
             continue
-        out[on] = leg.corridor_radius - _segment_distance(positions[on], leg.start, leg.end)
+        out[on] = leg.corridor_radius - segment_distance(positions[on], leg.start, leg.end)
     return out
 
 
