@@ -15,10 +15,11 @@ def test_guard_extrapolates_then_brakes_a_moving_drone_to_rest_ahead():
     assert g.submit(sp, 10.0) == OK
     out = g.current(10.2, [0.4, 0, 2], [2, 0, 0])
     assert out.status == HOLD_MISSING and not out.failsafe
-    # riding out the missing samples along the setpoint's path: exactly for 0.1 s, then slowing at 1 m/s^2
-    # (0.4 - 0.1^2 / 2)
-    np.testing.assert_allclose(out.setpoint.position, [0.395, 0, 2])
-    np.testing.assert_allclose(out.setpoint.velocity, [1.9, 0, 0])
+    # riding out the missing samples along the setpoint's path: exactly for 0.1 s, then slowing, the deceleration
+    # ramped up to 1 m/s^2 over 0.1 s (0.1 s of 2 m/s, then 2 (0.1 - 0.5 0.1^3 / 0.6) m and 2 (1 - 0.5 0.1^2 / 0.2) m/s)
+    np.testing.assert_allclose(out.setpoint.position, [0.2 + 2 * (0.1 - 0.5e-3 / 0.6), 0, 2])
+    np.testing.assert_allclose(out.setpoint.velocity, [1.95, 0, 0])
+    np.testing.assert_allclose(out.setpoint.acceleration, [-1, 0, 0])
     out = g.current(10.51, [1.02, 0, 2], [2, 0, 0])
     assert out.status == HOVER_STALE and out.failsafe
     # the stop starts from the drone's state, with its velocity and the deceleration as feedforward
@@ -49,11 +50,18 @@ def test_riding_out_slows_along_the_setpoints_own_curve_and_a_late_sample_costs_
             np.testing.assert_allclose(getattr(late, name), getattr(exact, name))
     ahead = [slowing_extrapolation(sp, t, 3.0) for t in np.arange(0.1, 1.2, 0.01)]
     speed = np.array([np.linalg.norm(a.velocity) for a in ahead])
-    assert np.all(np.diff(speed) <= 1e-9) and speed[-1] == 0.0  # slows down to rest
+    # slows down to rest (the Taylor path's own speed grows by 0.6 mm/s in the first step, before the ramp bites)
+    assert np.all(np.diff(speed) <= 1e-3) and speed[-1] == 0.0
     rest = ahead[-1].position
     start = sp.extrapolated(0.1)
-    np.testing.assert_allclose(rest, start.extrapolated(np.linalg.norm(start.velocity) / 6.0).position)
+    v = np.linalg.norm(start.velocity)
+    # the stopping distance, plus half the ramp at full speed (10 % for the Taylor path's own speed, which grows)
+    chord = np.linalg.norm(rest - start.position)
+    assert 0.95 * v**2 / 6.0 <= chord <= 1.1 * (v**2 / 6.0 + v * 0.1 / 2)
     assert rest[1] < -0.05  # on the curve, not straight ahead
+    acc = np.array([np.linalg.norm(a.acceleration) for a in ahead])
+    jumps = np.abs(np.diff(acc))
+    assert jumps[:10].max() < 0.7  # the deceleration ramps up over 0.1 s: no step in the feedforward at its start
 
 
 def test_braking_stop_is_continuous_and_rests_at_the_stopping_distance():

@@ -5,7 +5,7 @@ Found by the chaos flights (a planner or camera controller restarted at twice re
 references lapsed 0.5 s at a corner): the failsafe then rode out the lapse at full speed and braked towards a hover
 point placed straight ahead at the 1 m/s^2 stopping distance, which the controller first accelerated towards. On
 example 1 with the references cut at 6.5 s that left the corridor by 1.74 m (1.99 m in chaos flight 405). The
-guard now slows down at 4 m/s^2 along the setpoint's own path once samples have been missing for 0.1 s, and
+guard now slows down at 4 m/s^2 (ramped up over 0.1 s) along the setpoint's own path once samples have been missing for 0.1 s, and
 brakes at 4 m/s^2 on a braking trajectory (sim/failsafe.py).
 """
 from __future__ import annotations

@@ -76,11 +76,27 @@ def stop_deceleration(deceleration: float, speed: float) -> float:
 SLOWING_AFTER = 0.1
 
 
+#: s over which the slowing's deceleration ramps up (from 0 to its value): no step in the acceleration feedforward,
+#: which the attitude loop would overshoot (a 4 m/s^2 step: 6.1 m/s^2 flown, test_sim_closed_loop).
+SLOWING_RAMP = 0.1
+
+
+def _time_scale(u: float, k: float, ramp: float) -> tuple[float, float, float]:
+    """(tau, tau', tau'') of a path parameter whose rate falls from 1 with tau'' ramping linearly from 0 to -k over
+    ``ramp`` s, then constant, down to tau' = 0 (rest); u >= 0 is the time since the slowing began."""
+    if u <= ramp:
+        return u - k * u**3 / (6 * ramp), 1.0 - k * u**2 / (2 * ramp), -k * u / ramp
+    tau_r = ramp - k * ramp**2 / 6
+    w = min(u - ramp, 1.0 / k - ramp / 2)  # tau' = 1 - k (ramp / 2 + w) reaches 0 at w = 1/k - ramp/2
+    rate = 1.0 - k * (ramp / 2 + w)
+    return tau_r + w - k * (ramp * w / 2 + w**2 / 2), rate, (-k if w < 1.0 / k - ramp / 2 else 0.0)
+
+
 def slowing_extrapolation(setpoint: FlatSetpoint, age: float, deceleration: float,
                           after: float = SLOWING_AFTER) -> FlatSetpoint:
     """The last good setpoint extrapolated by ``age`` s along its own Taylor path: exactly for the first ``after``
-    s, then with the speed along that path falling at ``deceleration`` (time scaled from there: tau' = 1 - k u,
-    k = deceleration / |v|, u = age - after, down to rest).
+    s, then with the speed along that path falling, its deceleration ramped up over SLOWING_RAMP to
+    ``deceleration``, down to rest (time scaled: tau'' = -k after the ramp, k = deceleration / |v|).
 
     Why slow down while riding out missing samples: references that stop for good are then met by a drone already
     slowing, so the hover failsafe at 0.5 s has little speed left to brake away; at a corner that is what keeps the
@@ -94,13 +110,12 @@ def slowing_extrapolation(setpoint: FlatSetpoint, age: float, deceleration: floa
     if speed < 1e-6:
         return setpoint.extrapolated(age)
     k = stop_deceleration(deceleration, speed) / speed
-    u = age - after
-    if u >= 1.0 / k:
-        return FlatSetpoint.hover(start.extrapolated(1.0 / (2 * k)).position)
-    rate = 1.0 - k * u
-    e = start.extrapolated(u - k * u**2 / 2)
-    return FlatSetpoint(e.position, e.velocity * rate, e.acceleration * rate**2 - e.velocity * k, e.jerk * rate**3,
-                        e.snap * rate**4)
+    tau, rate, accel = _time_scale(age - after, k, SLOWING_RAMP)
+    e = start.extrapolated(tau)
+    if rate <= 0.0:
+        return FlatSetpoint.hover(e.position)
+    return FlatSetpoint(e.position, e.velocity * rate, e.acceleration * rate**2 + e.velocity * accel,
+                        e.jerk * rate**3, e.snap * rate**4)
 
 
 @dataclass
@@ -119,8 +134,8 @@ class SetpointGuard:
         brake_deceleration: m/s^2 of the slowing down while missing samples are ridden out (after 0.1 s) and of the
             hover failsafe's stop (:class:`BrakingStop`). 4 m/s^2, four times the plans' default style bound: an
             emergency stop both airframes fly within their tilt (about 22 degrees), short enough that references
-            cut at any instant of the corner sweep (test_sim_failsafe_corners.py) leave the drone within 0.31 m of
-            its leg's corridor (3 m/s^2: 0.48 m).
+            cut at any instant of the corner sweep (test_sim_failsafe_corners.py) leave the drone within 0.41 m of
+            its leg's corridor (3 m/s^2: 0.48 m without the ramp of the slowing).
     """
 
     def __init__(self, stale_timeout: float = 0.5, max_jump: float = 0.5, brake_deceleration: float = 4.0):
