@@ -15,8 +15,9 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from cinecopter_ros.cli.graph import (COMPOSED_NODES, CONTAINER, CONTAINER_SPEC, NodeSpec, add_composed_argument, add_foxglove_arguments,
-                                      foxglove_node, load_graph, node_pid, start_nodes, stop_node)
+from cinecopter_ros.cli.graph import (COMPOSED_NODES, CONTAINER, CONTAINER_SPEC, NodeSpec, add_composed_argument,
+                                      add_foxglove_arguments, foxglove_node, load_graph, node_pid, start_nodes,
+                                      stop_node)
 from cinecopter_ros.cli.inputs import parse_vector, read_plan_file
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV, apply_scheduling
 from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,

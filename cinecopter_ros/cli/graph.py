@@ -87,16 +87,22 @@ def start_node(rundir: Path, spec: NodeSpec, env: dict | None = None, extra_ros_
     pid = node_pid(rundir, spec)
     if pid is not None:
         return pid
-    rundir.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", spec.module, *spec.extra_args, "--ros-args", "-r", f"__node:={spec.name}",
            "--params-file", str(config_dir() / spec.params), *(extra_ros_args or [])]
+    pid = _spawn(rundir, spec.name, cmd, env)
+    (rundir / f"{spec.name}.pid").write_text(f"{pid}\n")
+    return pid
+
+
+def _spawn(rundir: Path, name: str, cmd: list[str], env: dict | None) -> int:
+    """A node process in its own session (a terminal's Ctrl-C does not reach it), logging to ``name``.log."""
+    rundir.mkdir(parents=True, exist_ok=True)
     node_env = dict(os.environ if env is None else env)
     node_env.setdefault("CINECOPTER_RUN_DIR", str(rundir))
     node_env["PYTHONUNBUFFERED"] = "1"
-    with open(rundir / f"{spec.name}.log", "ab") as log:
+    with open(rundir / f"{name}.log", "ab") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 env=node_env, start_new_session=True, cwd=rundir)
-    (rundir / f"{spec.name}.pid").write_text(f"{proc.pid}\n")
     return proc.pid
 
 
@@ -121,26 +127,19 @@ def start_composed(rundir: Path, members: list[tuple[NodeSpec, list[str]]], env:
     pids = [node_pid(rundir, spec) for spec, _ in members]
     if pids and all(pid is not None and pid == pids[0] for pid in pids):
         return pids[0]
-    rundir.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "cinecopter_ros.nodes.container"]
+    cmd = [sys.executable, "-m", CONTAINER_SPEC.module]
     for spec, ros_args in members:
         if spec.extra_args:
             raise ValueError(f"{spec.name}: module arguments {spec.extra_args} cannot be composed")
         cmd += ["--node", spec.name, spec.module, str(config_dir() / spec.params), *ros_args]
-    node_env = dict(os.environ if env is None else env)
-    node_env.setdefault("CINECOPTER_RUN_DIR", str(rundir))
-    node_env["PYTHONUNBUFFERED"] = "1"
-    log_path = rundir / f"{CONTAINER}.log"
-    with open(log_path, "ab") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=node_env, start_new_session=True, cwd=rundir)
+    pid = _spawn(rundir, CONTAINER, cmd, env)
     for spec, _ in [(CONTAINER_SPEC, None), *members]:
-        (rundir / f"{spec.name}.pid").write_text(f"{proc.pid}\n")
+        (rundir / f"{spec.name}.pid").write_text(f"{pid}\n")
         if spec is not CONTAINER_SPEC:
             link = rundir / f"{spec.name}.log"
             link.unlink(missing_ok=True)
-            link.symlink_to(log_path.name)
-    return proc.pid
+            link.symlink_to(f"{CONTAINER}.log")
+    return pid
 
 
 def start_nodes(rundir: Path, nodes: list[tuple[NodeSpec, list[str]]], env: dict | None = None,
