@@ -54,15 +54,14 @@ REFERENCE_STEP_MS = 0.87
 ONBOARD = ("mission_executor", "camera_controller", "attitude_fusion")
 
 
-def onboard_row(plan: str, mode: str = "separate") -> dict:
+def onboard_row(plan: str, mode: str, step_ms: float) -> dict:
     """One flight at real time: each process's CPU from goal to result over that wall time, and the late periods
-    (composed: the chain's one process, simulator included)."""
+    (composed: the chain's one process, simulator included); ``step_ms``: this machine's Simulator.step."""
     d = fly(plan, ["--real-time-factor", "1"] + (["--composed"] if mode == "composed" else []))
     if "error" in d:
         return {"plan": plan, "mode": mode, "error": d["error"]}
     wall = d["mission_wall_s"]
     cpu = d.get("node_cpu_flight_s", {})
-    step_ms = loop(plan)["per_period_s"]["simulator"] * 1e3
     order = [n for n in ONBOARD if n in cpu] + sorted(n for n in cpu if n not in ONBOARD)
     return {"plan": plan, "mode": mode, "mission_wall_s": wall, "late_periods": d["summary"].get("late_periods"),
             "cpu_percent": {n: 100.0 * cpu[n] / wall for n in order}, "simulator_step_ms": step_ms,
@@ -105,7 +104,10 @@ def main() -> int:
                          "graph_real_time_factor": factor(d), "graph_factors": [factor(r) for r in flights],
                          "loop_real_time_factor": factor(lp), "loop_factors": [factor(r) for r in loops],
                          "ratio": factor(d) / factor(lp), "node_cpu_s": d["node_cpu_s"]})
-    onboard = [onboard_row(plan, mode) for plan in args.plans for mode in args.modes] if args.onboard else []
+    onboard = []
+    for plan in args.plans if args.onboard else []:
+        step_ms = loop(plan)["per_period_s"]["simulator"] * 1e3  # once per plan, for every mode's row
+        onboard += [onboard_row(plan, mode, step_ms) for mode in args.modes]
     doc = {"load_average_before": load_before, "load_average_after": os.getloadavg()[0], "cores": os.cpu_count(),
            "repeat": args.repeat, "camera": not args.no_camera, "plans": rows, "onboard": onboard}
     if args.json:

@@ -12,6 +12,7 @@ import os
 import random
 import sys
 import time
+from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -267,7 +268,7 @@ def run(args) -> int:
 
 def _by_process(pids: dict[str, int | None]) -> dict[str, int | None]:
     """Node name -> PID, with the nodes that share a process (--composed) as one entry, the container's name."""
-    shared = {pid for pid in pids.values() if pid is not None and list(pids.values()).count(pid) > 1}
+    shared = {pid for pid, n in Counter(pids.values()).items() if pid is not None and n > 1}
     out = {name: pid for name, pid in pids.items() if pid not in shared}
     out.update({CONTAINER: pid for pid in shared})
     return out

@@ -3,9 +3,10 @@ which rclpy lacks.
 
 A message that one composed node publishes on a topic that another composed node subscribes to is handed over as
 the message object, on the process's executor thread (a queue drained by a task of that executor, so callbacks
-still run one at a time, as they do on the EventsExecutor, which has no guard conditions), instead of being taken from DDS by every subscriber. It is
-still published on DDS for the other processes (the recorder, the planner, a viewer). Why: on the 100 Hz chain a
-DDS take costs a subscriber more than the callback's own work (docs/benchmarks.md).
+still run one at a time, as they do on the EventsExecutor, which has no guard conditions), instead of being taken
+from DDS by every subscriber. It is still published on DDS for the other processes (the recorder, the planner, a
+viewer). Why: on the 100 Hz chain a DDS take costs a subscriber more than the callback's own work
+(docs/benchmarks.md).
 
 What stays on DDS: topics no composed node publishes, latched (transient-local) topics, and the subscriptions of
 nodes that are not composed. A composed subscriber of a topic that a composed node publishes hears only the
@@ -81,7 +82,7 @@ class IntraProcessBus:
         """Forget a local subscription, or a DDS one destroyed before :meth:`seal` (rclpy's TimeSource
         subscription that ros/cdr.py's take_over_sim_clock replaces)."""
         self._pending_dds = [entry for entry in self._pending_dds if entry[1] is not handle]
-        subs = self._subscribers.get(getattr(handle, "topic", ""), [])
+        subs = self._subscribers.get(getattr(handle, "topic_name", ""), [])
         if handle in subs:
             subs.remove(handle)
 
@@ -113,7 +114,7 @@ class LocalSubscription:
     """A subscription served by the bus (what ``create_subscription`` returns for a local topic once sealed)."""
 
     def __init__(self, node, topic: str, callback):
-        self.topic, self.topic_name, self.callback = topic, topic, callback
+        self.topic_name, self.callback = topic, callback
         self.node_namespace, self.node_name = node.get_namespace(), node.get_name()
 
 

@@ -1,8 +1,9 @@
 """Failsafes between the references coming over ROS and the flight controller (issue 5, "Bad input and faults").
 
 - `SetpointGuard`: refuses NaN/Inf and jumps, rides out a refused or missing sample on the Taylor extrapolation of
-  the last good one ("hold the last safe state"), slowing down along it (`slowing_extrapolation`), and switches to a hover failsafe (brake and hold, `BrakingStop`)
-  once the last good setpoint is older than 0.5 s of simulation time. Every decision is reported in `status`.
+  the last good one ("hold the last safe state"), slowing down along it (`slowing_extrapolation`), and switches to a
+  hover failsafe (brake and hold, `BrakingStop`) once the last good setpoint is older than 0.5 s of simulation time.
+  Every decision is reported in `status`.
 - `HeadingSelector`: uses the camera controller's heading while it is alive, else the heading of /mission/setpoint,
   and turns smoothly (rate-limited) whenever the source changes or jumps.
 """
