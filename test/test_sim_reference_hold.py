@@ -21,6 +21,12 @@ DT = 0.01
 RATE = math.radians(15.0)
 
 
+def flown(orientations) -> tuple[np.ndarray, np.ndarray]:
+    """The flown camera's rate between periods (deg/s) and its yaw (deg), from its 3x3 orientations."""
+    r = Rotation.from_matrix(np.array(orientations))
+    return np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT), np.degrees(r.as_euler("ZYX")[:, 0])
+
+
 def _fly(drone: str, with_rate: bool) -> np.ndarray:
     sim = Simulator.from_dict(load_profile(drone).physical, home=(0.0, 0.0, 3.0))
     cams = []
@@ -68,9 +74,7 @@ def test_without_camera_references_the_camera_turns_with_the_drone(drone):
         cams.append(sim.camera_rotation.copy())
         body = Rotation.from_matrix(sim.state.rotation).as_euler("ZYX")[0]
         rel.append(math.degrees(Rotation.from_matrix(sim.camera_rotation).as_euler("ZYX")[0] - body))
-    r = Rotation.from_matrix(np.array(cams))
-    rate = np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT)
-    yaw = np.degrees(r.as_euler("ZYX")[:, 0])
+    rate, yaw = flown(cams)
     print(f"{drone}: camera yaw {yaw[-1]:.1f} deg at the end, max rate {rate[100:].max():.2f} deg/s, camera - body "
           f"yaw {min(rel[150:]):.2f} .. {max(rel[150:]):.2f} deg")
     assert yaw[-1] > 75.0  # it turned with the drone
@@ -141,16 +145,19 @@ def test_gimbal_reference_states_and_what_counts_as_an_interruption():
     assert np.allclose(g.update(0.11, DT, 0.0, start), first) and g.rejoins == 0
     assert np.allclose(g.update(0.3, DT, 0.0, start), first) and g.state == "held"
     g.update(0.7, DT, 0.0, start)
-    turned = g.update(0.71, DT, 0.2, start)  # stale: turns with the heading flown from then on
+    turned = g.update(0.71, DT, 0.2, start)  # stale: turns with the heading flown from then on, at most 18 deg/s
     assert g.state == "turning with the heading"
+    assert Rotation.from_matrix(first.T @ turned).magnitude() == pytest.approx(math.radians(18.0) * DT, abs=1e-9)
+    for k in range(2, 200):
+        turned = g.update(0.7 + k * DT, DT, 0.2, start)
     assert Rotation.from_matrix(first.T @ turned).magnitude() == pytest.approx(0.2, abs=1e-9)
-    g.submit(first, 0.72)  # back: rejoined, not jumped to
-    out = g.update(0.73, DT, 0.2, start)
+    g.submit(first, 2.72)  # back: rejoined, not jumped to
+    out = g.update(2.73, DT, 0.2, start)
     assert g.rejoins == 1 and g.state == "rejoining"
     assert Rotation.from_matrix(turned.T @ out).magnitude() <= math.radians(18.0) * DT + 1e-12
     for k in range(200):  # caught up: follows it again
-        g.submit(first, 0.74 + k * DT)
-        out = g.update(0.74 + k * DT, DT, 0.2, start)
+        g.submit(first, 2.74 + k * DT)
+        out = g.update(2.74 + k * DT, DT, 0.2, start)
     assert g.state == "following" and np.allclose(out, first) and g.rejoins == 1
     with pytest.raises(ValueError, match="hold <= timeout"):
         GimbalReference(hold=1.0, timeout=0.5)
@@ -180,23 +187,83 @@ def test_references_that_come_late_are_carried_to_now_without_jumps():
     assert rate[50:].max() < 11.0 * 1.001
 
 
+def _gimbal_on(deliver, w: float, pitch: float, steps: int):
+    """A GimbalReference (15 deg/s rejoins) fed by ``deliver(g, k, t, ref)``, the references turning at ``w`` in
+    yaw at ``pitch``: (the flown rate between periods in deg/s, the gimbal reference, its outputs)."""
+    from cinecopter_ros.sim.gimbal_reference import GimbalReference
+    g = GimbalReference(hold=0.1, timeout=0.5, max_rate=math.radians(15.0))
+    ref = lambda t: zyx_matrix(w * t, pitch, 0.0)  # noqa: E731
+    start = zyx_matrix(0.0, 0.0, 0.0)
+    outs = []
+    for k in range(steps):
+        t = k * DT
+        deliver(g, k, t, ref)
+        outs.append(g.update(t, DT, 0.0, start).copy())
+    return flown(outs)[0], g, outs
+
+
 def test_a_rejoin_on_references_that_come_in_bursts_keeps_to_its_rate():
     """A graph behind delivers the references three at a time every third period, after an interruption: the
     rejoin keeps to its 15 deg/s (the references carry 11 deg/s), whatever the pattern they arrive in."""
-    from cinecopter_ros.sim.gimbal_reference import GimbalReference
-    g = GimbalReference(hold=0.1, timeout=0.5, max_rate=math.radians(15.0))
     w = math.radians(11.0)
-    ref = lambda t: zyx_matrix(w * t, 0.0, 0.0)  # noqa: E731
-    start = zyx_matrix(0.0, 0.0, 0.0)
-    outs = []
-    for k in range(800):
-        t = k * DT
+
+    def deliver(g, k, t, ref):
         if t < 1.0 or (t >= 2.0 and k % 3 == 0):
             for j in ((0,) if t < 1.0 else (2, 1, 0)):  # a burst: the last three periods' references at once
                 g.submit(ref(t - j * DT), t, t - j * DT, (0.0, 0.0, w))
-        outs.append(g.update(t, DT, 0.0, start).copy())
-    r = Rotation.from_matrix(np.array(outs))
-    rate = np.degrees((r[:-1].inv() * r[1:]).magnitude() / DT)
+    rate, g, _ = _gimbal_on(deliver, w, 0.0, 800)
     print(f"rejoins {g.rejoins}, rate max after the return {rate[200:].max():.2f} deg/s")
     assert g.rejoins == 1
     assert rate[200:].max() <= 15.0 * (1 + 1e-9) + 11.0 * 0.1  # plus the carried-forward reference's own motion
+
+
+def test_chaos_flight_579_a_stalled_controllers_backlog_then_its_newest_reference_is_rejoined_not_jumped_to():
+    """Chaos flight 579 (panorama, the camera controller frozen 2.2 s at twice real time): back, the controller
+    first worked through its queued setpoints, references 0.64 s behind their time, carried forward by the gimbal
+    only up to its 0.5 s timeout; the rejoin caught up with them, then the controller's newest reference came
+    within the 0.1 s hold, 0.14 s of motion ahead of them, and the gimbal followed it at once: 58 deg/s on the
+    filmed camera (60 deg/s here before the fix). A reference that leaps away from what the gimbal holds is now
+    rejoined at the bounded rate, however soon it comes."""
+    w = math.radians(4.0)
+
+    def deliver(g, k, t, ref):
+        if t < 1.0:
+            g.submit(ref(t), t, t, (0.0, 0.0, w))
+        elif 1.64 <= t < 2.2:  # the backlog: each reference 0.64 s behind its time
+            g.submit(ref(t - 0.64), t, t - 0.64, (0.0, 0.0, w))
+        elif t >= 2.2:  # caught up: the newest ones
+            g.submit(ref(t), t, t, (0.0, 0.0, w))
+    rate, g, outs = _gimbal_on(deliver, w, 0.2, 300)
+    print(f"rejoins {g.rejoins}, rate max after the freeze {rate[100:].max():.2f} deg/s")
+    assert rate[100:].max() <= 15.0 * (1 + 1e-9) + 4.0 * 0.1
+    assert g.state == "following" and np.allclose(outs[-1], zyx_matrix(w * 299 * DT, 0.2, 0.0), atol=1e-9)
+    assert g.rejoins == 2  # the freeze, then the newest reference's leap
+
+
+@pytest.mark.parametrize("drone", ["bebop2", "anafi"])
+def test_chaos_flight_512_turning_with_the_heading_follows_the_drone_not_its_late_setpoints(drone):
+    """Chaos flight 512 (example 1 at twice real time, the camera controller killed): while its references were
+    gone the held camera turned with the heading the autopilot was commanded, which moved in steps as setpoints came
+    late in pairs, and the filmed camera with it: 21.7 deg/s on an 11 deg/s turn (20 deg/s here before the fix).
+    It turns with the drone's own yaw now, at most at the gimbal's 15 deg/s rejoin rate (the drone itself turns at
+    22 deg/s for a moment, catching up with the heading it is handed over to)."""
+    sim = Simulator.from_dict(load_profile(drone).physical, home=(0.0, 0.0, 3.0))
+    yaw_rate = math.radians(10.0)
+    heading = lambda t: min(yaw_rate * max(t - 1.0, 0.0), math.radians(60.0))  # noqa: E731
+    cams = []
+    for k in range(900):
+        t = sim.time
+        sim.autopilot.submit_flat_setpoint(FlatSetpoint.hover([0.0, 0.0, 3.0]), t)
+        if t < 1.0:
+            sim.set_camera_reference(zyx_matrix(0.0, math.radians(10.0), 0.0), None, t, (0.0, 0.0, 0.0))
+            sim.autopilot.submit_camera_heading(0.0, 0.0, 0.0, t)
+        if k % 2 == 0:  # late in pairs: none this period, the last one and this one together the next
+            for s in (t - DT, t):
+                sim.autopilot.submit_setpoint_heading(heading(s), yaw_rate if 1.0 < s < 7.0 else 0.0, s)
+        sim.step(DT)
+        cams.append(sim.camera_rotation.copy())
+    rate, yaw = flown(cams)
+    print(f"{drone}: camera yaw {yaw[-1]:.1f} deg at the end, max rate after the references {rate[160:].max():.2f} "
+          f"deg/s on a 10 deg/s turn")
+    assert yaw[-1] > 55.0  # it turned with the drone
+    assert rate[160:].max() <= 15.0 * (1 + 1e-9)

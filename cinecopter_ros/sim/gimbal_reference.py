@@ -6,9 +6,10 @@ The autopilot's side of the camera link, the counterpart of `failsafe.HeadingSel
   came and for at most ``timeout`` s after its stamp;
 * nothing newer for longer than that, the gimbal holds it still in the world;
 * older than ``timeout`` (the autopilot's camera timeout, after which it flies the setpoint's heading), the held
-  orientation turns with the heading the drone flies: held still in the world, it would meet the electronic
+  orientation turns with the drone's yaw, at most ``max_rate`` fast: held still in the world, it would meet the electronic
   gimbal's cone as the drone turns away and be dragged by it in jumps (400 deg/s in chaos flight 314);
-* when references come back after such an interruption, the gimbal does not jump to them: it turns from what it
+* when references come back after such an interruption, or leap away from what the gimbal holds while they
+  come (a stalled controller's newest output after its backlog), the gimbal does not jump to them: it turns from what it
   held to them at most ``max_rate`` fast (absolute, on the geodesic; or as fast as the reference turns itself, if
   faster), its speed ramped at ``max_acceleration``, and follows them exactly once it has caught up. The
   controller's output, meanwhile, went on in trajectory time (a stalled controller catches up on its setpoints'
@@ -22,13 +23,18 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from cinecopter_ros.angles import wrap_angle
 from cinecopter_ros.quaternion import geodesic_angle, matrix_from_rotation_vector
 from cinecopter_ros.sim.gimbal import rot_z
 
 
 class GimbalReference:
     """States (``state``): "start" (no reference yet), "following", "held", "turning with the heading",
-    "rejoining"; ``rejoins`` counts the interruptions rejoined at the bounded rate."""
+    "rejoining"; ``rejoins`` counts the interruptions, and the leaps of a reference, rejoined at the bounded rate."""
+
+    #: A followed reference (with its angular velocity) farther from what the gimbal holds than LEAP periods of
+    #: motion, at the rejoin rate or the reference's own if faster, is a leap, rejoined like an interruption.
+    LEAP = 1.5
 
     def __init__(self, hold: float = 0.1, timeout: float = 0.5, max_rate: float = math.radians(18.0),
                  max_acceleration: float = math.radians(60.0)):
@@ -40,7 +46,9 @@ class GimbalReference:
         self._ref = None  # 3x3, the newest reference
         self._rate = None  # (angular velocity in the world rad/s, stamp s) of the newest reference, when given
         self._ref_time = 0.0  # sim time it came
-        self._stale_heading = None  # the heading flown when it went stale
+        self._stale_heading = None  # the heading flown last update while stale (None: not stale)
+        self._stale_turn = 0.0  # rad the heading turned since the reference went stale
+        self._turned = 0.0  # rad the held orientation turned with it, at most max_rate fast
         self.output = None  # 3x3, what the gimbal held last update
         self.output_rate = 0.0  # rad/s, its geodesic rate over the last update
         self.rejoining = False
@@ -73,12 +81,26 @@ class GimbalReference:
             ahead = min(now, self._ref_time + self.hold) - stamp
             ref = matrix_from_rotation_vector(w * min(max(ahead, 0.0), self.timeout)) @ ref
         age = now - self._ref_time
-        self.state = "following" if age <= self.hold else "held"
+        before, self.state = self.state, ("following" if age <= self.hold else "held")
         if age > self.timeout:
             if self._stale_heading is None:
-                self._stale_heading = heading
-            ref = rot_z(heading - self._stale_heading) @ ref
+                self._stale_heading, self._stale_turn, self._turned = heading, 0.0, 0.0
+            self._stale_turn += wrap_angle(heading - self._stale_heading)
+            self._stale_heading = heading
+            # at most max_rate fast: the heading may turn in steps (chaos flight 512: 21.7 deg/s of a 11 deg/s
+            # turn) or faster for a while (the drone catching up with the heading it is handed over to)
+            reach = self.max_rate * dt
+            self._turned += max(-reach, min(reach, self._stale_turn - self._turned))
+            ref = rot_z(self._turned) @ ref
             self.state = "turning with the heading"
+        if (not self.rejoining and self.state == "following" and before != "start" and dt > 0
+                and self._rate is not None
+                and geodesic_angle(self.output, ref) > self.LEAP * max(self.max_rate, self._own_rate()) * dt):
+            # a reference that does not continue what the gimbal holds, however soon it came (chaos flight 579: a
+            # stalled controller's backlog, then its newest reference 0.14 s of motion ahead): rejoined, not jumped
+            # to. Only a reference that carries its angular velocity can tell a leap from a fast pan.
+            self.rejoins += 1
+            self.rejoining, self._speed = True, min(self.output_rate, self.max_rate)
         if self.rejoining:
             ref = self._rejoin_step(ref, dt)
         if self.output is not None and dt > 0:
@@ -86,14 +108,17 @@ class GimbalReference:
         self.output = ref
         return ref
 
+    def _own_rate(self) -> float:
+        """rad/s the newest reference turns at (the angular velocity it carries), 0 without one."""
+        return float(np.linalg.norm(self._rate[0])) if self._rate is not None else 0.0
+
     def _rejoin_step(self, ref, dt: float):
         gap = geodesic_angle(self.output, ref)
         # No braking before the gap: the reference moves on, and a speed that stops on the gap would trail it for
         # ever; the last step is the gap itself. As fast as the reference itself if that is faster (as the
         # heading's slew): the camera then trails a fast pan instead of stopping it, and closes in once it slows.
         # The reference's own rate is the one it carries (the controller's output, within the camera's bound).
-        own = float(np.linalg.norm(self._rate[0])) if self._rate is not None else 0.0
-        self._speed = min(max(self.max_rate, own), self._speed + self.max_acc * dt)
+        self._speed = min(max(self.max_rate, self._own_rate()), self._speed + self.max_acc * dt)
         step = self._speed * dt
         if gap <= step:
             self.rejoining = False

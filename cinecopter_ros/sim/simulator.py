@@ -211,9 +211,10 @@ class Simulator:
             self.estimator.predict(self.imu.delta_velocity)
             self.estimator.correct(self.sensors.arrived(self.time))
         R = self.state.rotation
-        yaw, heading = zyx_angles(R)[0], self.autopilot.heading.heading
-        ref = self.camera_reference.update(self.time, period, yaw if heading is None else heading,
-                                           zyx_matrix(yaw, *self.camera_start))
+        yaw = zyx_angles(R)[0]
+        # stale references turn with the drone's own yaw, not the heading it is commanded: that one moves in steps
+        # when setpoints come late in pairs, and the held camera with it (chaos flight 512)
+        ref = self.camera_reference.update(self.time, period, yaw, zyx_matrix(yaw, *self.camera_start))
         self.camera_rotation = self.gimbal.update(R, ref, period)
         self.zoom.update(self._zoom_ref, period)
         self.last = out
