@@ -1,7 +1,11 @@
 """Shared test fixtures: an isolated ROS 2 graph per test module (own ROS_DOMAIN_ID, localhost-only discovery)."""
 from __future__ import annotations
 
+import contextlib
+import io
+import hashlib
 import os
+import pickle
 import subprocess
 import sys
 import time
@@ -28,6 +32,56 @@ def pytest_collection_modifyitems(config, items):
                 if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())) and item.get_closest_marker("graph") is None]
     if unmarked:
         raise pytest.UsageError(f"tests on a DDS graph without @pytest.mark.graph: {', '.join(unmarked)}")
+
+
+#: The example plan whose closed loop is the longest (47 s of flight): sweeps over the example plans fly it in the
+#: whole suite only (marked slow), the others in the fast tier too.
+LONG_PLANS = frozenset({"benchmark2"})
+#: Set by `scripts/test --fast`: sweeps that sample a quantity densely sample it more coarsely there.
+FAST_TIER = os.environ.get("CINECOPTER_FAST_TIER") == "1"
+
+
+def example_plan_params(items, slow=LONG_PLANS) -> list:
+    """``items`` (plan names, file names or paths) for a parametrize, those named in ``slow`` marked slow."""
+    return [pytest.param(x, marks=pytest.mark.slow) if Path(str(x)).stem in slow else x for x in items]
+
+
+_PLANNED: dict = {}
+
+
+def plan_once(backend: str, prepared, settings=None):
+    """``plan_with``, solved once per test process for the same plan and settings (keyed by their pickled
+    content): the example plans are planned by a dozen test files, and an outcome is never modified. A test of
+    the planner itself calls plan_with."""
+    from cinecopter_ros.planning.backends import plan_with
+
+    key = hashlib.sha256(pickle.dumps((backend, prepared, settings))).hexdigest()
+    if key not in _PLANNED:
+        _PLANNED[key] = plan_with(backend, prepared, settings)
+    return _PLANNED[key]
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    """`cinecopter ARGS` in this process, as a subprocess would give it (exit code, stdout, stderr) without paying
+    an interpreter and its imports per call; the installed entry points themselves run as processes in
+    test_packaging.py and the graph tests."""
+    from cinecopter_ros.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:  # argparse's usage errors
+            rc = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(["cinecopter", *args], rc, out.getvalue(), err.getvalue())
+
+
+def cli_on_a_copy(tmp_path_factory, command: str, bag: Path, name: str):
+    """`cinecopter COMMAND COPY` without -o, COPY a copy of ``bag`` named ``name`` in a fresh directory (where the
+    command writes by default): (that directory, the CompletedProcess)."""
+    copy = tmp_path_factory.mktemp(command) / name
+    copy.write_bytes(bag.read_bytes())
+    return copy.parent, run_cli(command, str(copy))
 
 
 def fresh_domain_id() -> int:

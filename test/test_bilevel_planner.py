@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import example_plan_params
+
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.flightplan.prepared import Limits, PreparedLeg, PreparedPlan, PreparedWaypoint
 from cinecopter_ros.planning.backends import PlannerSettings, plan_with
@@ -87,7 +89,7 @@ def test_line_100m_dense_safe_is_the_exact_quintic():
     assert rep.margins["speed/grid"] >= -1e-9
 
 
-@pytest.mark.parametrize("name", ["example1", "benchmark1", "benchmark2", "line100", "panorama"])
+@pytest.mark.parametrize("name", example_plan_params(["example1", "benchmark1", "benchmark2", "line100", "panorama"]))
 def test_example_plans_hold_at_checkpoints(name):
     prep = load(name)
     bp = plan_detailed(prep, PlannerSettings())

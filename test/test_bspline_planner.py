@@ -4,6 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import example_plan_params
+
 from cinecopter_ros.flightplan.prepared import Limits, PreparedLeg, PreparedPlan, PreparedWaypoint
 from cinecopter_ros.planning import BSplineOptions, duration_lower_bound, plan_bspline, verify_trajectory
 
@@ -61,7 +63,7 @@ def test_line_uniform_steps_would_be_much_slower():
     assert steps.max() / steps.min() > 50  # non-uniform: short acceleration phases, one long cruise
 
 
-@pytest.mark.parametrize("name", ["example1", "benchmark1", "benchmark2", "line100", "panorama"])
+@pytest.mark.parametrize("name", example_plan_params(["example1", "benchmark1", "benchmark2", "line100", "panorama"]))
 def test_example_plans_verify(name):
     from cinecopter_ros.flightplan.api import parse_and_validate
 

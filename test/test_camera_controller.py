@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import example_plan_params, plan_once
+
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig, euler_rates_to_world
 from cinecopter_ros.flightplan.api import parse_and_validate
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.profiles import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,7 +54,7 @@ waypoints:
 def planned(text: str):
     r = parse_and_validate(text)
     assert r.valid, r.errors
-    return r, plan_with("bspline", r.prepared).trajectory
+    return r, plan_once("bspline", r.prepared).trajectory
 
 
 def run(text, extra=3.0, config=TUNED, initial_heading=None, before=0.0):
@@ -76,7 +77,7 @@ def _check_mission(c, out):
     return rate.max()
 
 
-@pytest.mark.parametrize("path", PLANS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", example_plan_params(PLANS), ids=lambda p: p.stem)
 def test_example_plans_camera_rate_norm_under_20_deg_s(path):
     c, out = run(path.read_text())
     peak = _check_mission(c, out)

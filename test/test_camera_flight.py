@@ -7,12 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from scipy.spatial.transform import Rotation
+
+from conftest import plan_once
 
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.flightplan.model import Poi
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.profiles import load_profile
 from cinecopter_ros.sim.controller import FlatSetpoint
 from cinecopter_ros.sim.params import QuadrotorParams
@@ -26,7 +28,7 @@ DT = 0.01
 @lru_cache(maxsize=None)
 def example1():
     r = parse_and_validate((ROOT / "config" / "plans" / "example1.yaml").read_text())
-    return r, plan_with("bspline", r.prepared).trajectory
+    return r, plan_once("bspline", r.prepared).trajectory
 
 
 @lru_cache(maxsize=None)

@@ -7,7 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from scipy.spatial.transform import Rotation
+
+from conftest import plan_once
 
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
 from cinecopter_ros.camera.preroll import Slew, preroll_time
@@ -16,7 +19,6 @@ from cinecopter_ros.camera.references import camera_rotation
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.flightplan.prepared import Limits
 from cinecopter_ros.mission.executor import FlightInputs, HeadingProfile, MissionExecutor
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.profiles import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +29,7 @@ ORBIT = (ROOT / "config" / "plans" / "orbit_poi.yaml").read_text()
 def _planned(text):
     r = parse_and_validate(text)
     assert r.valid, r.errors
-    return r, plan_with("bspline", r.prepared).trajectory
+    return r, plan_once("bspline", r.prepared).trajectory
 
 
 ORBIT_PLANNED = _planned(ORBIT)

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import example_plan_params, plan_once
+
 from cinecopter_ros.camera import references as ref
 from cinecopter_ros.camera.track import CameraReferenceError, camera_references, limit_rotation_rate
 from cinecopter_ros.flightplan.api import parse_and_validate
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.profiles import load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +37,7 @@ def plan_text(legs, start=None, w0=(0.0, 0.0, 3.0)):
 def planned(text: str):
     r = parse_and_validate(text)
     assert r.valid, r.errors
-    out = plan_with("bspline", r.prepared)
+    out = plan_once("bspline", r.prepared)
     assert out.trajectory is not None, out.message
     return r, out.trajectory
 
@@ -46,7 +47,7 @@ def track_of(text, dt=0.01):
     return camera_references(r.plan, traj, load_profile(r.drone), dt), traj, r
 
 
-@pytest.mark.parametrize("path", PLANS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", example_plan_params(PLANS), ids=lambda p: p.stem)
 def test_example_plans_rate_norm_limited_and_finite(path):
     tk, traj, _ = track_of(path.read_text())
     for a in ("yaw", "pitch", "roll", "zoom"):

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
-from cinecopter_ros.camera.follow import SecondOrderFollower, follow_offline
+from cinecopter_ros.camera.follow import SecondOrderFollower, SubjectReferences, follow_offline
 from cinecopter_ros.camera.subject import SubjectTracker
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.planning.backends import plan_with
@@ -112,6 +112,24 @@ def test_second_order_follower_respects_its_rate_and_acceleration_and_tracks_a_r
 # ------------------------------------------------------------------------------------------------ following
 def _after_lock_on(res):
     return res["t"] >= LOCK_ON
+
+
+def test_the_drones_planned_position_is_np_interp_per_axis_at_any_time():
+    """SubjectReferences.drone bisects for a scalar time: the same values as np.interp on each axis."""
+    r, _traj = planned()
+    c = controller(True)
+    follow = c.follow
+    t = follow.t
+    times = [t[0] - 1.0, t[0], t[1], 0.5 * (t[3] + t[4]), t[-1], t[-1] + 2.0, math.inf, -math.inf, math.nan,
+             *np.random.default_rng(7).uniform(t[0] - 1, t[-1] + 1, 200)]
+    for x in times:
+        want = [np.interp(x, t, follow.positions[:, k]) for k in range(3)]
+        np.testing.assert_allclose(follow.drone(x), want, rtol=0, atol=1e-12, equal_nan=True, err_msg=str(x))
+    np.testing.assert_allclose(follow.drone(np.array(times)),
+                               np.stack([np.interp(times, t, follow.positions[:, k]) for k in range(3)], axis=-1),
+                               rtol=0, atol=1e-12)
+    one = SubjectReferences(r.plan, c.track.leg_times, t[:1], follow.positions[:1])
+    np.testing.assert_array_equal(one.drone(5.0), follow.positions[0])
 
 
 def test_following_a_walker_frames_it_within_2_deg_rms_and_5_deg_max_and_prediction_helps():

@@ -12,17 +12,16 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import ROOT
+from conftest import ROOT, plan_once
 
 from cinecopter_ros.camera.controller import CameraController, CameraControlConfig
 from cinecopter_ros.flightplan.api import parse_and_validate
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.profiles import load_profile
 
 
 def test_camera_controller_restarted_mid_flight_resumes_from_the_flown_camera_without_a_jump():
     r = parse_and_validate((ROOT / "config" / "plans" / "example1.yaml").read_text())
-    traj = plan_with("bspline", r.prepared).trajectory
+    traj = plan_once("bspline", r.prepared).trajectory
     profile = load_profile(r.drone)
     config = CameraControlConfig.from_yaml(ROOT / "config" / "camera_mpc.yaml")
     t0 = 8.0  # mid-flight, on the POI leg
@@ -66,7 +65,7 @@ def _mission_then_approach_bag(path, off_approach_m: float = 0.0):
 
     text = (ROOT / "config" / "plans" / "example1.yaml").read_text()
     result = parse_and_validate(text)
-    traj = plan_with("bspline", result.prepared).trajectory
+    traj = plan_once("bspline", result.prepared).trajectory
     w = BagWriter(path)
     topics = {name: w.add_topic(name, kind) for name, kind in (
         ("/flight_plan/active", "cinecopter_msgs/msg/FlightPlan"), ("/trajectory/active", "cinecopter_msgs/msg/Trajectory"),
@@ -126,7 +125,7 @@ def _camera_restart_bag(path, swing_deg: float):
 
     text = (ROOT / "config" / "plans" / "example1.yaml").read_text()
     result = parse_and_validate(text)
-    traj = plan_with("bspline", result.prepared).trajectory
+    traj = plan_once("bspline", result.prepared).trajectory
     w = BagWriter(path)
     kinds = (("/flight_plan/active", "cinecopter_msgs/msg/FlightPlan"), ("/trajectory/active", "cinecopter_msgs/msg/Trajectory"),
              ("/mission/flat_setpoint", "cinecopter_msgs/msg/FlatSetpoint"), ("/drone/ground_truth", "nav_msgs/msg/Odometry"),

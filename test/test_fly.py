@@ -20,7 +20,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
-from conftest import ROOT, fresh_domain_id
+from conftest import ROOT, fresh_domain_id, run_cli
 
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 
@@ -156,16 +156,17 @@ def test_without_camera_nodes_the_setpoint_heading_is_flown_and_the_bag_decodes(
 def test_invalid_plan_and_bad_arguments(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("format: cinecopter/flight-plan/v1\nname: bad\nwaypoints: []\n")
-    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(bad), "--bag",
-                             str(tmp_path / "x.mcap")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    # refused before anything starts: in this process (run_cli), the entry point is the other tests' subprocess
+    result = run_cli("fly", str(bad), "--bag", str(tmp_path / "x.mcap"))
     assert result.returncode == 1 and "waypoints" in result.stderr
     assert not (tmp_path / "x.mcap").exists()
-    code, _, err = fly("example1.yaml", tmp_path / "y.mcap", "--wind", "1,2")
-    assert code == 2 and "--wind" in err
+    example1 = str(ROOT / "config/plans/example1.yaml")
+    result = run_cli("fly", example1, "--bag", str(tmp_path / "y.mcap"), "--wind", "1,2")
+    assert result.returncode == 2 and "--wind" in result.stderr
     for args, what in ((("--turbulence", "gale"), "--turbulence"), (("--sensor", "lidar"), "sensor option 'lidar'"),
                        (("--mismatch", "0.6,0,0"), "--mismatch"), (("--mismatch", "0.1,0.1"), "--mismatch")):
-        code, _, err = fly("example1.yaml", tmp_path / "z.mcap", *args)
-        assert code == 2 and what in err, (args, err)
+        result = run_cli("fly", example1, "--bag", str(tmp_path / "z.mcap"), "--json", *args)
+        assert result.returncode == 2 and what in result.stderr, (args, result.stderr)
         assert not (tmp_path / "z.mcap").exists()
 
 

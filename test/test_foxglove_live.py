@@ -95,6 +95,10 @@ def test_client_sees_channels_subscribes_and_decodes(live_graph):
         markers = decoded["/flight_plan/markers"][-1].markers
         assert len(markers) >= 4 and all(m.header.frame_id == "map" for m in markers)
         assert client.times, "no time broadcast (Capability.Time)"
+        # the viewer runs on the CPU the flight leaves: every thread of the bridge, the SDK's server ones too
+        pid = live_graph["pids"]["foxglove_bridge"]
+        policies = {int(t): os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
+        assert set(policies.values()) == {os.SCHED_IDLE}, policies
     finally:
         client.close()
 

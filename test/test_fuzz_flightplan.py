@@ -21,7 +21,7 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from conftest import ROOT
+from conftest import FAST_TIER, ROOT
 from plan_strategies import mutations, valid_plans
 
 from cinecopter_ros.flightplan.api import load, parse_and_validate, save, validate_data
@@ -36,13 +36,10 @@ settings.register_profile("chaos", parent=settings.get_profile("suite"), derando
 settings.load_profile(os.environ.get("CINECOPTER_HYPOTHESIS_PROFILE", "suite"))
 
 
-#: `scripts/test --fast` runs each property on an eighth of the suite's examples (at least 10), the same seeds first
-_FAST = os.environ.get("CINECOPTER_FAST_TIER") == "1"
-
-
 def examples(n: int) -> int:
-    """The suite's example count, the fast tier's, or the chaos run's."""
-    return _EXAMPLES or (max(10, n // 8) if _FAST else n)
+    """The suite's example count, the chaos run's, or the fast tier's: an eighth of the suite's (at least 10, at
+    most the suite's own), the same seeds first."""
+    return _EXAMPLES or (min(n, max(10, n // 8)) if FAST_TIER else n)
 
 
 #: Where a message may point: a waypoint (with a field path), a top-level field path, or the plan as a whole.

@@ -11,10 +11,9 @@ from cinecopter_ros.mission.latch import FlightLatch
 from cinecopter_ros.mission.motions import brake_trajectory
 from cinecopter_ros.mission.splice import spliced
 from cinecopter_ros.mission.updates import TrajectoryUpdate
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.planning.trajectory import Trajectory
 
-from conftest import ROOT
+from conftest import ROOT, plan_once
 
 LIMITS = Limits(1.0, 0.3, 0.5)
 
@@ -22,7 +21,7 @@ LIMITS = Limits(1.0, 0.3, 0.5)
 @pytest.fixture(scope="module")
 def trajectory():
     result = parse_and_validate((ROOT / "config/plans/example1.yaml").read_text())
-    outcome = plan_with("bspline", result.prepared)
+    outcome = plan_once("bspline", result.prepared)
     assert outcome.trajectory is not None, outcome.message
     return outcome.trajectory
 

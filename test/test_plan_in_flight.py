@@ -12,11 +12,10 @@ from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.mission.amendment import splice_point
 from cinecopter_ros.mission.splice_timing import PUBLISH_MARGIN, MissionClock
 from cinecopter_ros.mission.updates import TrajectoryUpdate
-from cinecopter_ros.planning.backends import plan_with
 from cinecopter_ros.profiles import load_profile
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg, plan_to_msg
 
-from conftest import ROOT
+from conftest import ROOT, example_plan_params, plan_once
 
 
 def accepted(name: str, edit=None, plan_id: str = "plan-0001"):
@@ -31,7 +30,7 @@ def accepted(name: str, edit=None, plan_id: str = "plan-0001"):
     return result, plan_from_msg(plan_to_msg(result, plan_id, text))
 
 
-@pytest.mark.parametrize("name", ["example1.yaml", "benchmark2.yaml", "panorama.yaml"])
+@pytest.mark.parametrize("name", example_plan_params(["example1.yaml", "benchmark2.yaml", "panorama.yaml"]))
 def test_the_message_gives_back_the_validated_plan(name):
     result, plan = accepted(name)
     assert plan.plan_id == "plan-0001" and plan.drone == result.drone
@@ -40,7 +39,7 @@ def test_the_message_gives_back_the_validated_plan(name):
     assert [w.type for w in a.waypoints] == [w.type for w in b.waypoints]
     assert [(l.speed, l.corridor_radius, l.hold) for l in a.legs] == [(l.speed, l.corridor_radius, l.hold) for l in b.legs]
     assert a.limits == b.limits
-    traj = plan_with("bspline", a).trajectory
+    traj = plan_once("bspline", a).trajectory
     profile = load_profile(result.drone)
     ref, got = camera_references(result.plan, traj, profile), camera_references(plan.plan, traj, profile)
     for axis in ("yaw", "pitch", "roll", "zoom", "raw_yaw"):
@@ -99,7 +98,7 @@ def test_amendments_may_change_only_the_waypoints_not_flown_yet():
 def test_splice_point_is_the_reference_state_on_the_leg_flown_then():
     _, flown = accepted("benchmark2.yaml")
     n = len(flown.plan.waypoints)
-    traj = plan_with("bspline", flown.prepared).trajectory
+    traj = plan_once("bspline", flown.prepared).trajectory
     base = TrajectoryUpdate(flown.plan_id, traj, len(traj.pieces), True)
 
     def move_last(plan):
@@ -137,7 +136,7 @@ def test_mission_clock_extrapolates_at_the_measured_pace():
 
 def test_a_splice_on_a_leg_whose_speed_drops_below_the_speed_flown_is_refused_by_name():
     _, flown = accepted("benchmark2.yaml")
-    traj = plan_with("bspline", flown.prepared).trajectory
+    traj = plan_once("bspline", flown.prepared).trajectory
     base = TrajectoryUpdate(flown.plan_id, traj, len(traj.pieces), True)
 
     def slow(plan):

@@ -3,18 +3,16 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 import yaml
 
-from conftest import ROOT
+from conftest import ROOT, run_cli
 
 
 def plan_trajectory(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "plan", "trajectory", *args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    return run_cli("plan", "trajectory", *args)
 
 
 def test_bspline_json_follows_the_contract(tmp_path):

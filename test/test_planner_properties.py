@@ -11,15 +11,13 @@ generated plans too: exit 0 with the contract's samples, or exit 3 with the reas
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import yaml
 from hypothesis import given, settings
 
-from conftest import ROOT
+from conftest import run_cli
 from plan_strategies import valid_plans
 from test_fuzz_flightplan import examples  # noqa: F401  (loads the seeded Hypothesis profile)
 
@@ -142,9 +140,7 @@ def test_plan_trajectory_cli_on_a_generated_plan(backend, tmp_path):
     path = tmp_path / "plan.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     out = tmp_path / "traj.json"
-    proc = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "plan", "trajectory", str(path),
-                           "--backend", backend, "--dt", "0.05", "--json", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = run_cli("plan", "trajectory", str(path), "--backend", backend, "--dt", "0.05", "--json", str(out))
     assert proc.returncode in (0, 3), proc.stderr
     assert "Traceback" not in proc.stderr
     if proc.returncode == 3:

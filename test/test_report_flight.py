@@ -15,18 +15,29 @@ from cinecopter_ros.cli.main import main
 from cinecopter_ros.mission.summary import flight_summary
 from cinecopter_ros.viz import metrics
 from cinecopter_ros.viz.flight_data import load_flight
-from cinecopter_ros.viz.report import CONTACT_SHEET, PLOTS, _fmt, write_report
+from cinecopter_ros.viz.report import CONTACT_SHEET, PLOTS, _fmt
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, cli_on_a_copy
 BAG = ROOT / "bags" / "example1.mcap"
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    page = write_report(BAG, out)
-    return page, (out / "report.md").read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
+def report_cli(tmp_path_factory):
+    """`cinecopter report BAG` on a copy of the committed bag, without -o: (its directory, the CompletedProcess)."""
+    return cli_on_a_copy(tmp_path_factory, "report", BAG, "f.mcap")
+
+
+@pytest.fixture(scope="module")
+def report(report_cli):
+    """The report page of the committed bag (written once per module: the plots take seconds)."""
+    page = report_cli[0] / "f.report" / "report.html"
+    return page, (page.parent / "report.md").read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return load_flight(BAG)
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +80,9 @@ def test_report_has_the_planner_margins_of_the_trajectory_message(report, trajec
         assert _md_table_value(md, name) == _fmt(value), name
 
 
-def test_measured_margins_are_satisfied_and_agree_with_the_planner(report):
+def test_measured_margins_are_satisfied_and_agree_with_the_planner(report, flight):
     _page, md, _html = report
-    data = load_flight(BAG)
+    data = flight
     measured = metrics.measured_margins(data)
     planner = metrics.planner_margins(data.trajectory)
     for key in ("speed (reference)", "acceleration (reference)", "jerk (reference)", "snap (reference)",
@@ -85,9 +96,9 @@ def test_measured_margins_are_satisfied_and_agree_with_the_planner(report):
     assert "VIOLATED" not in md
 
 
-def test_errors_and_flags(report):
+def test_errors_and_flags(report, flight):
     _page, md, _html = report
-    data = load_flight(BAG)
+    data = flight
     _t, tracking = metrics.tracking_errors(data)
     row = next(line for line in md.splitlines() if line.startswith("| tracking"))
     cells = [c.strip() for c in row.strip("|").split("|")]
@@ -120,12 +131,11 @@ def test_html_is_one_self_contained_page(report):
     assert "max_position_error_m" in html and "acceleration/grid" in html
 
 
-def test_report_cli_default_dir_and_bad_bags(tmp_path, capsys):
-    bag = tmp_path / "f.mcap"
-    bag.write_bytes(BAG.read_bytes())
-    assert main(["report", str(bag)]) == 0
-    assert capsys.readouterr().out.strip() == str(tmp_path / "f.report" / "report.html")
-    assert (tmp_path / "f.report" / "report.md").exists()
+def test_report_cli_default_dir_and_bad_bags(report_cli, tmp_path, capsys):
+    bag_dir, done = report_cli
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str(bag_dir / "f.report" / "report.html")
+    assert (bag_dir / "f.report" / "report.md").exists()
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(b"not an mcap file at all" * 10)
     assert main(["report", str(bad)]) == 1

@@ -42,12 +42,13 @@ def run_probe(value: str | None):
     return subprocess.run([PY, "-c", PROBE], env=env, capture_output=True, text=True, timeout=60)
 
 
-def test_batch_reaches_the_threads_started_before_and_after():
-    out = run_probe("batch")
+@pytest.mark.parametrize("name, policy", [("batch", BATCH), ("idle", os.SCHED_IDLE)])
+def test_a_policy_reaches_the_threads_started_before_and_after(name, policy):
+    out = run_probe(name)
     assert out.returncode == 0, out.stderr
-    name, policies = out.stdout.split("\n")[:2]
-    assert name == "batch"
-    assert policies == f"[{BATCH}]"
+    applied, policies = out.stdout.split("\n")[:2]
+    assert applied == name
+    assert policies == f"[{policy}]"
 
 
 def test_without_a_name_the_inherited_policy_stays():

@@ -15,7 +15,7 @@ import copy
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, FAST_TIER
 
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.planning.backends import plan_with
@@ -29,11 +29,13 @@ from cinecopter_ros.sim.simulator import Simulator
 from cinecopter_ros.viz.metrics import segment_distance
 
 LIMIT_M = 0.5  # scripts/chaos_bag.py's corridor tolerance
+AT_REST = 0.02  # m/s: a cut's flight ends there, the stop done
 
 
 def cut_sweep(prepared, drone: str, every: float, after: float = 3.0, seed: int = 0) -> list[tuple]:
     """Fly the plan's trajectory on the drone's fused estimate with the model mismatch; at each cut instant (every
-    ``every`` s) a copy of the flight goes on without references for ``after`` s. Per cut: (excess over the leg's
+    ``every`` s) a copy of the flight goes on without references until the failsafe has stopped it (``AT_REST``),
+    at most ``after`` s. Per cut: (excess over the leg's
     corridor of the true position, cut time, leg, reference speed, failsafe engaged)."""
     traj = plan_with("bspline", prepared).trajectory
     profile = load_profile(drone)
@@ -58,6 +60,8 @@ def cut_sweep(prepared, drone: str, every: float, after: float = 3.0, seed: int 
                     failsafe |= status == HOVER_STALE
                     excess = max(excess, float(segment_distance(lone.state.position[None], a, b)[0])
                                  - leg.corridor_radius)
+                    if failsafe and np.linalg.norm(lone.state.velocity) < AT_REST:
+                        break  # stopped: hovering from here on, it moves no further out
                 out.append((excess, t, seg, float(np.linalg.norm(traj.evaluate(t, 1))), failsafe))
         sim.autopilot.submit_flat_setpoint(FlatSetpoint(*[np.asarray(traj.evaluate(t, k), float).reshape(3)
                                                           for k in range(5)]), t)
@@ -75,7 +79,8 @@ def report(name: str, cuts: list[tuple]) -> float:
 
 def test_references_cut_anywhere_on_example1_stop_the_drone_inside_the_corridor():
     r = parse_and_validate((ROOT / "config/plans/example1.yaml").read_text())
-    assert report("example1 bebop2", cut_sweep(r.prepared, "bebop2", every=0.5)) <= LIMIT_M
+    # every 0.5 s, and every second in the fast tier
+    assert report("example1 bebop2", cut_sweep(r.prepared, "bebop2", every=1.0 if FAST_TIER else 0.5)) <= LIMIT_M
 
 
 @pytest.mark.slow

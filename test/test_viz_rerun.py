@@ -16,7 +16,7 @@ from cinecopter_ros.cli.main import main
 from cinecopter_ros.viz.flight_data import REQUIRED_TOPICS, FlightBagError
 from cinecopter_ros.viz.rerun_view import write_rrd
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, cli_on_a_copy
 BAG = ROOT / "bags" / "example1.mcap"
 
 
@@ -61,6 +61,11 @@ def read_rrd(path: Path) -> dict:
     return out
 
 
+#: the topics whose values the tests compare with the recording
+CHECKED_TOPICS = ["/flight_plan/active", "/trajectory/active", "/drone/ground_truth", "/camera/pose", "/camera/zoom",
+                  "/mission/flat_setpoint", "/rosout"]
+
+
 @pytest.fixture(scope="module")
 def bag_messages():
     """Independent decode of the committed bag (mcap-ros2-support): header stamps and values per topic."""
@@ -68,15 +73,21 @@ def bag_messages():
     got: dict = {}
     with open(BAG, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _s, ch, m, msg in reader.iter_decoded_messages(log_time_order=True):
+        for _s, ch, m, msg in reader.iter_decoded_messages(topics=CHECKED_TOPICS, log_time_order=True):
             got.setdefault(ch.topic, []).append((m.log_time - start, msg))
     return got
 
 
 @pytest.fixture(scope="module")
-def rrd(tmp_path_factory):
-    out = write_rrd(BAG, tmp_path_factory.mktemp("view") / "example1.rrd")
-    return read_rrd(out)
+def view_cli(tmp_path_factory):
+    """`cinecopter view BAG` on a copy of the committed bag, without -o: (its directory, the CompletedProcess)."""
+    return cli_on_a_copy(tmp_path_factory, "view", BAG, "flight.mcap")
+
+
+@pytest.fixture(scope="module")
+def rrd(view_cli):
+    """The recording of the committed bag, read back (written once per module)."""
+    return read_rrd(view_cli[0] / "flight.rrd")
 
 
 def _stamp(msg) -> int:
@@ -161,14 +172,12 @@ def test_series_carry_the_bag_values(rrd, bag_messages):
     assert len(levels) >= len(bag_messages["/rosout"])
 
 
-def test_view_cli_writes_next_to_the_bag_by_default(tmp_path, capsys):
-    bag = tmp_path / "flight.mcap"
-    bag.write_bytes(BAG.read_bytes())
-    assert main(["view", str(bag)]) == 0
-    out = capsys.readouterr().out.strip()
-    assert out == str(tmp_path / "flight.rrd")
-    assert (tmp_path / "flight.rrd").stat().st_size > 100_000
-    assert "/world/drone" in read_rrd(tmp_path / "flight.rrd")
+def test_view_cli_writes_next_to_the_bag_by_default(view_cli, rrd):
+    bag_dir, done = view_cli
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str(bag_dir / "flight.rrd")
+    assert (bag_dir / "flight.rrd").stat().st_size > 100_000
+    assert "/world/drone" in rrd
 
 
 def test_truncated_bag_exits_1_and_says_so(tmp_path, capsys):

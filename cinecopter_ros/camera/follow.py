@@ -12,6 +12,7 @@ and the followed reference (lock-on, loss) is a smooth turn, never a jump.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import time
 
@@ -60,6 +61,7 @@ class SubjectReferences:
         self.legs = _subject_legs(plan, leg_times)
         self.t = np.asarray(times, float)
         self.positions = np.asarray(positions, float)
+        self._times = self.t.tolist()  # for bisect
         self.predict = bool(predict)
         self.trackers: dict = {}  # name -> SubjectTracker (the node's, or a test's)
         self.zoom_base: dict = {}  # leg start -> (zoom, distance) of a followed vertigo
@@ -80,8 +82,20 @@ class SubjectReferences:
         return None
 
     def drone(self, tt) -> np.ndarray:
-        tt = np.asarray(tt, float)
-        return np.stack([np.interp(tt, self.t, self.positions[:, k]) for k in range(3)], axis=-1)
+        """The drone's planned position at trajectory time(s) tt: np.interp per axis (linear between the samples,
+        held outside them); a scalar tt, several times per control period, by bisection on the sample times
+        instead, which costs a tenth of three np.interp calls."""
+        if np.ndim(tt) or math.isnan(tt):
+            tt = np.asarray(tt, float)
+            return np.stack([np.interp(tt, self.t, self.positions[:, k]) for k in range(3)], axis=-1)
+        x, t = float(tt), self._times
+        i = bisect.bisect_right(t, x) - 1
+        if i < 0:
+            return self.positions[0].copy()
+        if i >= len(t) - 1:
+            return self.positions[-1].copy()
+        w = (x - t[i]) / (t[i + 1] - t[i])
+        return self.positions[i] + w * (self.positions[i + 1] - self.positions[i])
 
     def subject(self, name: str, sim_time, now: float):
         """Where subject ``name`` is (predicted) at graph time(s) ``sim_time``; None when it is not tracked now."""

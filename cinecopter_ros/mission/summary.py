@@ -10,6 +10,7 @@ log times (simulation time in simulated flights).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 from mcap.reader import make_reader
@@ -20,28 +21,36 @@ from cinecopter_ros.ros.stamps import stamp_nanoseconds
 TOPICS = ("/mission/flat_setpoint", "/drone/odom", "/drone/ground_truth", "/diagnostics", "/trajectory/active")
 
 
-def read_flight(path: str | Path) -> dict:
-    """Arrays of the topics a summary needs: setpoints, odometry (estimate and ground truth: stamp ns, position,
-    orientation x, y, z, w), autopilot diagnostics, trajectory duration."""
-    setpoints, odom, truth, tde, durations, late = {}, [], [], [], [], []
+def read_messages(path: str | Path, wanted) -> list[tuple[str, object]]:
+    """(topic, decoded message) of the topics ``wanted(topic)`` accepts, in log-time order: one pass over the bag
+    that :func:`read_flight` and :func:`flown_camera_summary` can share."""
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, _, msg in reader.iter_decoded_messages(topics=list(TOPICS)):
-            if channel.topic == "/mission/flat_setpoint":
-                setpoints[stamp_nanoseconds(msg.header.stamp)] = (msg.position.x, msg.position.y, msg.position.z, msg.trajectory_time)
-            elif channel.topic in ("/drone/odom", "/drone/ground_truth"):
-                p, q = msg.pose.pose.position, msg.pose.pose.orientation
-                (odom if channel.topic == "/drone/odom" else truth).append(
-                    (stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w))
-            elif channel.topic == "/diagnostics":
-                for status in msg.status:
-                    for kv in status.values:
-                        if kv.key == "thrust_direction_error":
-                            tde.append(float(kv.value))
-                        elif kv.key == "late_periods":
-                            late.append((stamp_nanoseconds(msg.header.stamp), int(kv.value)))
-            elif channel.topic == "/trajectory/active":
-                durations.append(msg.duration)
+        return list(_decoded(f, wanted))
+
+
+def read_flight(path: str | Path, messages: list | None = None) -> dict:
+    """Arrays of the topics a summary needs: setpoints, odometry (estimate and ground truth: stamp ns, position,
+    orientation x, y, z, w), autopilot diagnostics, trajectory duration. ``messages``: the bag's, already read
+    (:func:`read_messages`), else read here."""
+    setpoints, odom, truth, tde, durations, late = {}, [], [], [], [], []
+    if messages is None:
+        messages = read_messages(path, TOPICS.__contains__)
+    for topic, msg in messages:
+        if topic == "/mission/flat_setpoint":
+            setpoints[stamp_nanoseconds(msg.header.stamp)] = (msg.position.x, msg.position.y, msg.position.z, msg.trajectory_time)
+        elif topic in ("/drone/odom", "/drone/ground_truth"):
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            (odom if topic == "/drone/odom" else truth).append(
+                (stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+        elif topic == "/diagnostics":
+            for status in msg.status:
+                for kv in status.values:
+                    if kv.key == "thrust_direction_error":
+                        tde.append(float(kv.value))
+                    elif kv.key == "late_periods":
+                        late.append((stamp_nanoseconds(msg.header.stamp), int(kv.value)))
+        elif topic == "/trajectory/active":
+            durations.append(msg.duration)
     return {"setpoints": setpoints, "odom": np.array(odom, dtype=float).reshape(-1, 8),
             "ground_truth": np.array(truth, dtype=float).reshape(-1, 8),
             "thrust_direction_error": np.array(tde), "trajectory_duration": durations[-1] if durations else 0.0,
@@ -90,7 +99,9 @@ def _stats(errors: np.ndarray, name: str) -> dict:
 
 
 def flight_summary(path: str | Path) -> dict:
-    data = read_flight(path)
+    # one pass over the bag for both halves: mcap-ros2 decodes in pure Python, seconds for a long flight
+    messages = read_messages(path, lambda topic: topic in TOPICS or _camera_summary_topic(topic))
+    data = read_flight(path, messages)
     sp, odom, truth = data["setpoints"], data["odom"], data["ground_truth"]
     flown = truth if truth.size else odom  # what the drone really did (older bags: the odometry was the truth)
     if not sp or flown.size == 0:
@@ -111,7 +122,7 @@ def flight_summary(path: str | Path) -> dict:
     flight_end = next(t for t in stamps if sp[t][3] >= max_ttime)
     late = data["late_periods"]
     late = late[late[:, 0] <= flight_end]  # not the teardown: streams stopped one by one after the flight
-    return _with_flown_camera(path, {
+    return _with_flown_camera(path, messages, {
         "trajectory_duration_s": float(data["trajectory_duration"]),
         "mission_sim_time_s": (t1 - t0) * 1e-9,
         # first reference to the first one at the end of the trajectory: the flight itself, without the hold
@@ -133,9 +144,9 @@ def flight_summary(path: str | Path) -> dict:
     })
 
 
-def _with_flown_camera(path, summary: dict) -> dict:
+def _with_flown_camera(path, messages: list, summary: dict) -> dict:
     """The summary plus the flown camera's figures (:func:`flown_camera_summary`)."""
-    summary.update(flown_camera_summary(path))
+    summary.update(flown_camera_summary(path, messages=messages))
     return summary
 
 
@@ -241,31 +252,49 @@ def legs_from_pieces(traj_time, starts, ends, segments) -> np.ndarray:
     return np.where(inside, segments[idx], 0)
 
 
-def flown_camera_summary(path: str | Path, lock_on_s: float = 0.0) -> dict:
+def _camera_summary_topic(topic: str) -> bool:
+    return topic in ("/camera/pose", "/mission/flat_setpoint", "/flight_plan/active", "/trajectory/active") or (
+        topic.startswith("/targets/") and topic.endswith("/pose"))
+
+
+def _decoded(f, wanted) -> Iterator[tuple[str, object]]:
+    """(topic, decoded message) in log-time order for the topics ``wanted(topic)`` accepts. The others are never
+    decoded: mcap-ros2 decodes in pure Python, and /tf, /clock, /rosout and the rest are most of a flight's bag.
+    A name test rather than a topic list, since the subjects' topics are known only by their shape."""
+    factory = DecoderFactory()
+    for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+        if wanted(channel.topic):
+            decoder = factory.decoder_for(channel.message_encoding, schema)
+            if decoder is None:
+                raise ValueError(f"{channel.topic}: no decoder for {channel.message_encoding!r} messages")
+            yield channel.topic, decoder(message.data)
+
+
+def flown_camera_summary(path: str | Path, lock_on_s: float = 0.0, messages: list | None = None) -> dict:
     """The camera that films, from /camera/pose (first message to last): max angular rate (norm), max angular
     acceleration, and the framing error on POI legs (against the subject's poses on /targets/NAME/pose for a
-    moving subject). ``lock_on_s``: seconds of each subject leg's start left out of the framing figures."""
+    moving subject). ``lock_on_s``: seconds of each subject leg's start left out of the framing figures.
+    ``messages``: the bag's, already read (:func:`read_messages`), else read here."""
     from cinecopter_ros.ros.flightplan_msgs import plan_from_msg
 
     cam, sp, subjects = [], {}, {}
     plan_msg = traj = None
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, _, msg in reader.iter_decoded_messages():
-            topic = channel.topic
-            if topic == "/camera/pose":
-                p, q = msg.pose.position, msg.pose.orientation
-                cam.append((stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w))
-            elif topic == "/mission/flat_setpoint":
-                sp[stamp_nanoseconds(msg.header.stamp)] = msg.trajectory_time
-            elif topic == "/flight_plan/active":
-                plan_msg = msg
-            elif topic == "/trajectory/active":
-                traj = msg
-            elif topic.startswith("/targets/") and topic.endswith("/pose"):
-                p = msg.pose.position
-                subjects.setdefault(topic[len("/targets/"):-len("/pose")], []).append(
-                    (stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z))
+    if messages is None:
+        messages = read_messages(path, _camera_summary_topic)
+    for topic, msg in messages:
+        if topic == "/camera/pose":
+            p, q = msg.pose.position, msg.pose.orientation
+            cam.append((stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+        elif topic == "/mission/flat_setpoint":
+            sp[stamp_nanoseconds(msg.header.stamp)] = msg.trajectory_time
+        elif topic == "/flight_plan/active":
+            plan_msg = msg
+        elif topic == "/trajectory/active":
+            traj = msg
+        elif topic.startswith("/targets/") and topic.endswith("/pose"):
+            p = msg.pose.position
+            subjects.setdefault(topic[len("/targets/"):-len("/pose")], []).append(
+                (stamp_nanoseconds(msg.header.stamp), p.x, p.y, p.z))
     c = np.array(cam, dtype=float).reshape(-1, 8)
     c = c[np.argsort(c[:, 0], kind="stable")]
     t = c[:, 0] * 1e-9

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 FT = 0.3048  # m
 KNOT = 0.514444  # m/s
@@ -89,6 +88,9 @@ class DrydenTurbulence:
             raise ValueError(f"turbulence: sample period must be > 0, got {dt!r}")
         self.dt = float(dt)
         self._rng = np.random.default_rng([int(seed), 8785])  # its own stream: the gusts keep theirs
+        from scipy import signal  # here: its import takes 0.6 s, which only a turbulent flight needs to pay
+
+        self._lfilter = signal.lfilter
         self._filters, self._state = [], []
         warmup = 10.0 * max(self.params["L_u"], self.params["L_w"]) / self.airspeed
         n_warm = int(math.ceil(warmup / self.dt))
@@ -112,7 +114,7 @@ class DrydenTurbulence:
         block = np.empty((self.BLOCK, 3))
         noise = self._rng.standard_normal((3, self.BLOCK))
         for i, (b, a) in enumerate(self._filters):
-            block[:, i], self._state[i] = signal.lfilter(b, a, noise[i], zi=self._state[i])
+            block[:, i], self._state[i] = self._lfilter(b, a, noise[i], zi=self._state[i])
         self._samples = np.vstack((self._samples, block))
 
     def __call__(self, t: float) -> np.ndarray:
