@@ -15,6 +15,7 @@ Exit codes: 0 ok, 2 the port cannot be listened on or bad parameters.
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
 from rclpy.clock import Clock, ClockType
@@ -27,11 +28,14 @@ from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.ros.cdr import decoder, take_over_sim_clock
 from cinecopter_ros.ros.runner import run_node
+from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
 from cinecopter_ros.viz.foxglove_server import DEFAULT_HOST, DEFAULT_PORT, FoxgloveLive, PortInUseError
 
 NODE_NAME = "foxglove_bridge"
 # The subscriptions' history: a few periods of a 100 Hz stream; the frame queue behind it is the real buffer.
 SUBSCRIPTION_DEPTH = 10
+#: The bridge's CPU scheduling policy (ros/scheduling.py), whatever the graph's.
+VIEWER_SCHEDULING = "idle"
 
 _PARAMS = {
     "host": DEFAULT_HOST, "port": DEFAULT_PORT, "queue_size": 2000, "message_backlog_size": 1024,
@@ -179,6 +183,9 @@ def main(args: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="[%(levelname)s] [%(name)s]: %(message)s")
     import foxglove
     foxglove.set_log_level("INFO")
+    # a viewer runs on the CPU time the flight leaves (ros/scheduling.py): the graph in lockstep keeps both cores of
+    # a small machine busy, and every second the bridge took was a second the flight waited for
+    os.environ[SCHEDULING_ENV] = VIEWER_SCHEDULING
     code = run_node(factory, args)
     if failure:
         print(f"foxglove_bridge: {failure[0]}", file=sys.stderr)

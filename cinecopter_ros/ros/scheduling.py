@@ -5,7 +5,7 @@ import os
 
 #: The CPU scheduling policy a node process puts itself on, named by its launcher (`cinecopter fly` in lockstep).
 SCHEDULING_ENV = "CINECOPTER_SCHEDULING"
-SCHEDULING_POLICIES = {"normal": os.SCHED_OTHER, "batch": os.SCHED_BATCH}
+SCHEDULING_POLICIES = {"normal": os.SCHED_OTHER, "batch": os.SCHED_BATCH, "idle": os.SCHED_IDLE}
 
 
 def apply_scheduling(policy: str | None = None) -> str:
@@ -19,6 +19,9 @@ def apply_scheduling(policy: str | None = None) -> str:
     two cores, so the nodes mostly preempt each other. SCHED_BATCH keeps the fair share and only drops that
     preemption: a woken node runs when the running one blocks, which is soon (after its callback); the gain on the
     lockstep graph is in docs/benchmarks.md. Latency-bound graphs (real time) keep "normal".
+
+    "idle" (SCHED_IDLE) is for a process that only watches, the Foxglove bridge: it runs on the CPU time the
+    flight leaves, so a viewer never slows the graph; starved, it falls behind and its frames are dropped, counted.
     """
     name = (policy if policy is not None else os.environ.get(SCHEDULING_ENV, "")).strip()
     if not name:
