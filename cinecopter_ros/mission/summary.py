@@ -10,7 +10,6 @@ log times (simulation time in simulated flights).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 from mcap.reader import make_reader
@@ -23,9 +22,18 @@ TOPICS = ("/mission/flat_setpoint", "/drone/odom", "/drone/ground_truth", "/diag
 
 def read_messages(path: str | Path, wanted) -> list[tuple[str, object]]:
     """(topic, decoded message) of the topics ``wanted(topic)`` accepts, in log-time order: one pass over the bag
-    that :func:`read_flight` and :func:`flown_camera_summary` can share."""
+    that :func:`read_flight` and :func:`flown_camera_summary` can share. The other topics are never decoded:
+    mcap-ros2 decodes in pure Python, and /tf, /clock, /rosout and the rest are most of a flight's bag. A name test
+    rather than a topic list, since the subjects' topics are known only by their shape."""
+    factory, out = DecoderFactory(), []
     with open(path, "rb") as f:
-        return list(_decoded(f, wanted))
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            if wanted(channel.topic):
+                decoder = factory.decoder_for(channel.message_encoding, schema)
+                if decoder is None:
+                    raise ValueError(f"{channel.topic}: no decoder for {channel.message_encoding!r} messages")
+                out.append((channel.topic, decoder(message.data)))
+    return out
 
 
 def read_flight(path: str | Path, messages: list | None = None) -> dict:
@@ -255,19 +263,6 @@ def legs_from_pieces(traj_time, starts, ends, segments) -> np.ndarray:
 def _camera_summary_topic(topic: str) -> bool:
     return topic in ("/camera/pose", "/mission/flat_setpoint", "/flight_plan/active", "/trajectory/active") or (
         topic.startswith("/targets/") and topic.endswith("/pose"))
-
-
-def _decoded(f, wanted) -> Iterator[tuple[str, object]]:
-    """(topic, decoded message) in log-time order for the topics ``wanted(topic)`` accepts. The others are never
-    decoded: mcap-ros2 decodes in pure Python, and /tf, /clock, /rosout and the rest are most of a flight's bag.
-    A name test rather than a topic list, since the subjects' topics are known only by their shape."""
-    factory = DecoderFactory()
-    for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
-        if wanted(channel.topic):
-            decoder = factory.decoder_for(channel.message_encoding, schema)
-            if decoder is None:
-                raise ValueError(f"{channel.topic}: no decoder for {channel.message_encoding!r} messages")
-            yield channel.topic, decoder(message.data)
 
 
 def flown_camera_summary(path: str | Path, lock_on_s: float = 0.0, messages: list | None = None) -> dict:

@@ -6,12 +6,12 @@ The autopilot's side of the camera link, the counterpart of `failsafe.HeadingSel
   came and for at most ``timeout`` s after its stamp;
 * nothing newer for longer than that, the gimbal holds it still in the world;
 * older than ``timeout`` (the autopilot's camera timeout, after which it flies the setpoint's heading), the held
-  orientation turns with the drone's yaw, at most ``max_rate`` fast: held still in the world, it would meet the electronic
-  gimbal's cone as the drone turns away and be dragged by it in jumps (400 deg/s in chaos flight 314);
+  orientation turns with the drone's yaw, at most ``max_rate`` fast: held still in the world, it would meet the
+  electronic gimbal's cone as the drone turns away and be dragged by it in jumps (400 deg/s in chaos flight 314);
 * when references come back after such an interruption, or leap away from what the gimbal holds while they
-  come (a stalled controller's newest output after its backlog), the gimbal does not jump to them: it turns from what it
-  held to them at most ``max_rate`` fast (absolute, on the geodesic; or as fast as the reference turns itself, if
-  faster), its speed ramped at ``max_acceleration``, and follows them exactly once it has caught up. The
+  come (a stalled controller's newest output after its backlog), the gimbal does not jump to them: it turns from
+  what it held to them at most ``max_rate`` fast (absolute, on the geodesic; or as fast as the reference turns
+  itself, if faster), its speed ramped at ``max_acceleration``, and follows them exactly once it has caught up. The
   controller's output, meanwhile, went on in trajectory time (a stalled controller catches up on its setpoints'
   clock): a 1.5 s stall of the camera controller flew a 133 deg/s jump of the filmed camera before this rule.
 The first reference of all is followed at once: the camera controller starts from the camera that films.
@@ -59,10 +59,7 @@ class GimbalReference:
     def submit(self, R, now: float, stamp: float | None = None, angular_velocity=None) -> None:
         """A new reference (3x3 in the world), received at sim time ``now``, stamped ``stamp``."""
         if self._ref is not None and self.output is not None and now - self._ref_time > self.hold:
-            if not self.rejoining:
-                self.rejoins += 1
-            # the turn starts at the speed the held orientation had (turning with the heading, maybe): no jolt
-            self.rejoining, self._speed = True, min(self.output_rate, self.max_rate)
+            self._start_rejoin()
         self._ref, self._ref_time, self._stale_heading = np.asarray(R, float), float(now), None
         w = None if angular_velocity is None else np.asarray(angular_velocity, dtype=float)
         self._rate = (w, float(stamp)) if w is not None and stamp is not None and np.all(np.isfinite(w)) else None
@@ -99,14 +96,21 @@ class GimbalReference:
             # a reference that does not continue what the gimbal holds, however soon it came (chaos flight 579: a
             # stalled controller's backlog, then its newest reference 0.14 s of motion ahead): rejoined, not jumped
             # to. Only a reference that carries its angular velocity can tell a leap from a fast pan.
-            self.rejoins += 1
-            self.rejoining, self._speed = True, min(self.output_rate, self.max_rate)
+            self._start_rejoin()
         if self.rejoining:
             ref = self._rejoin_step(ref, dt)
         if self.output is not None and dt > 0:
             self.output_rate = geodesic_angle(self.output, ref) / dt
         self.output = ref
         return ref
+
+    def _start_rejoin(self) -> None:
+        """Turn to the references at the bounded rate from what the gimbal holds (one rejoin counted, however often
+        it is restarted before it has caught up)."""
+        if not self.rejoining:
+            self.rejoins += 1
+        # the turn starts at the speed the held orientation had (turning with the heading, maybe): no jolt
+        self.rejoining, self._speed = True, min(self.output_rate, self.max_rate)
 
     def _own_rate(self) -> float:
         """rad/s the newest reference turns at (the angular velocity it carries), 0 without one."""
