@@ -299,3 +299,26 @@ def test_references_along_a_stream_are_rebuilt_only_when_the_drone_nears_their_e
     latch.on_trajectory(TrajectoryUpdate("p1", trajectory, len(trajectory.pieces), True))
     latch.inputs("p1", heading, drone_time=0.0)  # complete: always rebuilt
     assert len(built) == 3 and built[-1] == trajectory.pieces[-1].t1
+
+
+@pytest.mark.parametrize("late", [0.0, 0.005, 0.012, 0.017, 0.25])
+def test_the_first_reference_flown_after_the_preroll_is_at_most_one_period_in(trajectory, late):
+    """The camera lets the drone go ``late`` seconds after the pre-roll's time (it reaches the shot's start then):
+    the trajectory starts on the tick grid without skipping a period. Starting from the pre-roll's end when the
+    camera let go 10-20 ms after it put the first reference two periods in: from rest, jerk stepped by
+    2 s_max dt (a live-amendment flight test saw 0.0100 m/s^3 in 10 ms against s_max dt = 0.005)."""
+    ex = MissionExecutor(FlightInputs.whole("p1", trajectory), LIMITS)
+    w0 = trajectory.evaluate(trajectory.pieces[0].t0)
+    ex.start(10.0, w0, preroll=0.503)
+    ticks = 10.0 + 0.01 * np.arange(1, 400)
+    refs = []
+    for t in ticks:
+        if t >= ex.preroll.end + late:
+            ex.preroll.aligned = ex.preroll.reference_still = True
+        refs.append(ex.reference(t))
+    flown = [r for r in refs if r.phase == "flight"]
+    assert flown and 0.0 <= flown[0].trajectory_time <= 0.01 + 1e-9
+    ttime = np.array([r.trajectory_time for r in refs])
+    assert np.diff(ttime).max() <= 0.01 + 1e-9
+    jerk = np.array([r.jerk for r in refs])
+    assert np.linalg.norm(np.diff(jerk, axis=0), axis=1).max() <= LIMITS.max_snap * 0.01 * (1 + 1e-6)

@@ -319,7 +319,9 @@ def test_live_amendments_refused_on_the_flown_part_and_spliced_on_the_future(gra
     s = worst_steps(a)
     bounds = style_bounds(data, max(w["segment"]["speed"] for w in data["waypoints"][1:]))
     print(f"worst steps per 10 ms {s}, bounds {bounds}")
-    assert all(s[k] <= bounds[k] for k in s), (s, bounds)
+    np.savez(graph.tmp / "amended_setpoints.npz", **{k: v for k, v in a.items() if k != "plan_id"},
+             trajectory_time=[m.trajectory_time for m in mission.setpoints()])
+    assert all(s[k] <= bounds[k] for k in s), (s, bounds, [where_worst(a, k) for k in s if s[k] > bounds[k]])
     # around the splice in particular (within 1 s)
     near = np.abs(np.array([m.trajectory_time for m in mission.setpoints()]) - splice.splice_time) < 1.0
     assert near.sum() > 50

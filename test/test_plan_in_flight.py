@@ -148,3 +148,34 @@ def test_a_splice_on_a_leg_whose_speed_drops_below_the_speed_flown_is_refused_by
     t = float(t_grid[np.argmax(np.linalg.norm(traj.evaluate(t_grid, 1), axis=1))])  # where it flies fastest
     why = splice_point(base, flown, amended, t)
     assert isinstance(why, str) and "above that leg's amended speed" in why, why
+
+
+def test_a_splice_in_the_last_committed_piece_falls_on_its_end_a_committed_waypoint_passage():
+    """The planner plans the plan flown until the earliest splice is committed; the earliest instant then falls in
+    the last committed piece, whose end is a constrained waypoint the next horizon step restarts from: the splice
+    goes there, not mid-leg (a mid-leg splice has only a brake-to-rest guess: offline, 4 of 6 such splices of a
+    26-waypoint walk planned, 5 of 16 in an earlier survey)."""
+    _, flown = accepted("benchmark2.yaml")
+    traj = plan_once("bspline", flown.prepared).trajectory
+    pieces = traj.pieces
+    k = next(i for i in range(2, len(pieces) - 1) if pieces[i].segment != pieces[i - 1].segment
+             and getattr(pieces[i], "kind", "bspline") != "hold" and getattr(pieces[i - 1], "kind", "") != "hold")
+    base = TrajectoryUpdate(flown.plan_id, traj, k, False)  # pieces 0..k-1 committed
+    assert base.committed_end == pytest.approx(pieces[k - 1].t1)
+    _, amended = accepted("benchmark2.yaml", plan_id="plan-0002")
+    point = splice_point(base, flown, amended, 0.5 * (pieces[k - 1].t0 + pieces[k - 1].t1))
+    assert not isinstance(point, str), point
+    assert point.time == pytest.approx(pieces[k - 1].t1, abs=1e-12) and point.leg == pieces[k].segment
+    assert point.following[0] is pieces[k]
+
+
+def test_a_splice_in_the_last_few_centimetres_before_the_final_waypoint_is_refused_by_name():
+    _, flown = accepted("example1.yaml")
+    traj = plan_once("bspline", flown.prepared).trajectory
+    base = TrajectoryUpdate(flown.plan_id, traj, len(traj.pieces), True)
+    _, amended = accepted("example1.yaml", plan_id="plan-0002")
+    end = np.asarray(flown.prepared.positions[-1], float)
+    t_grid = np.linspace(traj.pieces[-1].t0, traj.duration, 4000)
+    t = float(t_grid[np.argmax(np.linalg.norm(traj.evaluate(t_grid) - end, axis=1) < 0.03)])
+    why = splice_point(base, flown, amended, t)
+    assert isinstance(why, str) and f"reaches waypoint {len(flown.prepared.positions) - 1}" in why, why

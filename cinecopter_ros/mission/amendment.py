@@ -7,6 +7,7 @@ import numpy as np
 
 from cinecopter_ros.flightplan.accepted import AcceptedPlan, disagreement
 from cinecopter_ros.mission.updates import TrajectoryUpdate
+from cinecopter_ros.planning.streaming import MIN_SPLICE_DISTANCE
 
 
 #: Relative speed excess tolerated at the splice (the planner's own verification tolerance is of this order).
@@ -42,7 +43,8 @@ def splice_point(base: TrajectoryUpdate, flown: AcceptedPlan, amended: AcceptedP
     flight ends first, or the amendment changes the waypoint the drone flies towards by then."""
     t = max(earliest, float(base.trajectory.pieces[0].t0))
     passage = waypoint_passage(base.trajectory, t)
-    if passage is not None and passage < base.committed_end:
+    # the committed end itself is a passage the next horizon step restarts from: committed for good too
+    if passage is not None and passage <= base.committed_end + 1e-9:
         t = passage
     if t >= base.end:
         return (f"too late: the trajectory of {base.plan_id} ends at t = {base.end:.2f} s, before the earliest "
@@ -52,6 +54,10 @@ def splice_point(base: TrajectoryUpdate, flown: AcceptedPlan, amended: AcceptedP
     if why:
         return f"too late to splice before waypoint {leg} (the drone flies towards it at t = {t:.2f} s): {why}"
     values = base.trajectory.derivatives(t, 4)
+    if t != passage and amended.prepared.legs[leg - 1].hold == 0 and \
+            np.linalg.norm(amended.prepared.positions[leg] - values[0]) < MIN_SPLICE_DISTANCE:
+        return (f"too late: the drone reaches waypoint {leg} at the earliest splice (t = {t:.2f} s), with no later "
+                f"waypoint passage planned to splice at")
     speed, allowed = float(np.linalg.norm(values[1])), float(amended.prepared.legs[leg - 1].speed)
     if amended.prepared.legs[leg - 1].hold == 0 and speed > allowed * (1 + SPEED_TOLERANCE):
         return (f"the drone flies leg {leg} at {speed:.2f} m/s at the earliest splice (t = {t:.2f} s), above that "

@@ -101,6 +101,7 @@ class MissionExecutor:
         self.on_tail = False
         self.stopped_short = False
         self.last_progress = 0.0
+        self.last_reference_at = -np.inf  # graph time of the last call of reference()
 
     def _fly(self, inputs: FlightInputs) -> None:
         self.update, self.trajectory, self.heading = inputs.update, inputs.trajectory, inputs.heading
@@ -199,6 +200,7 @@ class MissionExecutor:
 
     def reference(self, now: float) -> FlatReference | None:
         """The reference to fly at ``now`` (None before start); advances the phases."""
+        previous, self.last_reference_at = self.last_reference_at, now
         if self.phase == "idle":
             return None
         if self.phase in ("approach", "braking"):
@@ -215,9 +217,11 @@ class MissionExecutor:
         if self.phase == "preroll":
             if not self.preroll.done(now):
                 return self._at_start("preroll")
-            # on time: from the pre-roll's end; held longer for the camera: from now (trajectory time 0)
+            # on time (the last reference came before the pre-roll's end): from that end, so the first one flown is
+            # at most one period in; held longer for the camera: from now (trajectory time 0). From the end whenever
+            # the camera let go within 20 ms of it skipped two periods: jerk stepped by 2 s_max dt
             end = self.preroll.end
-            self.phase, self.flight_start = "flight", end if now - end < 0.02 else now
+            self.phase, self.flight_start = "flight", end if previous < end else now
         if self.phase == "flight":
             ttime = now - self.flight_start
             t = self.t0 + ttime

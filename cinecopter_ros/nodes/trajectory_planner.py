@@ -30,7 +30,7 @@ from cinecopter_msgs.action import ExecuteMission
 from cinecopter_msgs.msg import FlightPlan, PlanningStatus
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.flightplan.accepted import AcceptedPlan
-from cinecopter_ros.mission.amendment import SplicePoint, splice_point
+from cinecopter_ros.mission.amendment import SplicePoint, splice_point, waypoint_passage
 from cinecopter_ros.mission.splice_timing import MissionClock
 from cinecopter_ros.mission.updates import TrajectoryUpdate
 from cinecopter_ros.planning.backends import BACKENDS, PlannerSettings
@@ -237,11 +237,13 @@ class TrajectoryPlannerNode(Node):
             return
         for attempt in (1, 2):  # a second try from a later splice when the first could not be planned in time
             started = time.monotonic()
-            # the splice must fall on what the base plan has committed: plan the base ahead first if needed
+            # the splice must fall on a waypoint passage the base plan has committed (a mid-leg splice has only a
+            # brake-to-rest guess, which IPOPT often cannot repair): plan the base ahead first if needed
             while True:
                 with self.wake:
                     earliest = self.clock.earliest_splice(time.monotonic(), self.latency_s)
-                if base.done or base.latest.committed_end >= earliest:
+                passage = waypoint_passage(base.latest.trajectory, earliest)
+                if base.done or base.latest.committed_end >= (earliest if passage is None else passage) - 1e-9:
                     break
                 self._step(base)
             point = splice_point(base.latest, base.plan, plan, earliest)
