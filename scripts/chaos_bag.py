@@ -22,6 +22,8 @@ CORRIDOR_TOLERANCE_M = 0.5
 MIN_ALTITUDE_M = 0.5
 HOVER_WITHIN_S = 0.5
 DIAGNOSTICS_PERIOD_S = 0.1  # the simulator's /diagnostics period (config/simulator.yaml): the hover measure's step
+#                             in bags whose diagnostics do not carry the failsafe's own times
+SIM_STEP_S = 0.011  # the autopilot's period (100 Hz) and rounding: the failsafe engages on the first step past 0.5 s
 
 TOPICS = ("/drone/ground_truth", "/drone/odom", "/mission/flat_setpoint", "/flight_plan/active", "/trajectory/active",
           "/diagnostics", "/camera/reference", "/camera/pose", "/attitude/reference", "/trajectory/status")
@@ -64,6 +66,7 @@ def check_flight(path: Path, kill, restart_log: str = "") -> tuple[dict, list]:
     fs = [(_stamp(m) if m.header.stamp.sec or m.header.stamp.nanosec else t, any(
         kv.key == "failsafe" and kv.value == "true" for s in m.status for kv in s.values))
         for t, m in bag["/diagnostics"]]
+    guard_times = [_guard_times(m) for _, m in bag["/diagnostics"]]
     # corridor of the leg flown: the plan and trajectory time of the latest reference at each drone sample; while
     # the autopilot hovers on its failsafe it follows no reference: the leg is the one it was on when it began
     mission = (t_truth >= t_sp[0]) & (t_truth <= t_sp[-1] + 5.0)
@@ -114,27 +117,42 @@ def check_flight(path: Path, kill, restart_log: str = "") -> tuple[dict, list]:
         violations.append(f"descended to {figures['min_altitude_m']:.3f} m")
 
     # hover failsafe after each hole in the reference stream that lasts longer than the failsafe's timeout
-    hover_after = []
+    hover_after, allowed = [], []
     gaps = np.nonzero(np.diff(t_sp) > GAP_S)[0]
     ends = [(t_sp[g], t_sp[g + 1]) for g in gaps] + [(t_sp[-1], math.inf)]
     t_end_bag = max(t for t, _ in fs) if fs else t_sp[-1]
     for last, resumed in ends:
         if min(resumed, t_end_bag) - last <= HOVER_WITHIN_S + DIAGNOSTICS_PERIOD_S:
             continue  # not long enough to see whether the failsafe engaged
-        engaged = [t for t, on in fs if on and t > last]
-        if engaged and engaged[0] <= resumed:
-            hover_after.append(engaged[0] - last)
+        engaged = [(t, times) for (t, on), times in zip(fs, guard_times) if on and t > last]
+        if engaged and engaged[0][0] <= resumed:
+            t, (since, good) = engaged[0]
+            # the simulator's own times when it reports them: exact, and blind to setpoints the recorder lost
+            exact = since is not None and good is not None
+            hover_after.append(since - max(good, last) if exact else t - last)
+            allowed.append(HOVER_WITHIN_S + SIM_STEP_S if exact else HOVER_WITHIN_S + DIAGNOSTICS_PERIOD_S)
         elif resumed is math.inf:
             continue  # the end of the mission: the executor holds its last setpoint, the stream stops with fly
         else:
             violations.append(f"no hover failsafe after the references stopped at t={last:.2f} s")
     figures["reference_losses"] = len(hover_after)
     figures["hover_after_s"] = float(max(hover_after)) if hover_after else math.nan
-    if hover_after and max(hover_after) > HOVER_WITHIN_S + DIAGNOSTICS_PERIOD_S + 0.011:
-        violations.append(f"hover failsafe {max(hover_after):.3f} s after the references stopped")
+    late = [h for h, limit in zip(hover_after, allowed) if h > limit + 1e-6]
+    if late:
+        violations.append(f"hover failsafe {max(late):.3f} s after the references stopped")
 
     figures.update(_rejoin(bag, kill, restart_log, violations))
     return figures, violations
+
+
+def _guard_times(diagnostics) -> tuple[float | None, float | None]:
+    """(sim time the hover failsafe engaged, stamp of the newest setpoint it had taken) from the simulator's
+    /diagnostics, or Nones where it does not report them."""
+    values = {kv.key: kv.value for s in diagnostics.status for kv in s.values}
+    try:
+        return float(values["failsafe_since"]), float(values["last_setpoint_stamp"])
+    except (KeyError, ValueError):
+        return None, None
 
 
 def _rejoin(bag: dict, kill, restart_log: str, violations: list) -> dict:

@@ -350,8 +350,9 @@ def table(results: list[FlightResult]) -> str:
 
     lines.append(f"worst corridor excess {worst('corridor_excess_m'):.3f} m (limit {CORRIDOR_TOLERANCE_M}), "
                  f"lowest altitude {worst('min_altitude_m', min):.3f} m (limit {MIN_ALTITUDE_M}), "
-                 f"slowest hover failsafe {worst('hover_after_s'):.3f} s (limit {HOVER_WITHIN_S} "
-                 f"+ {DIAGNOSTICS_PERIOD_S} s resolution), largest camera jump at a restart's first reference "
+                 f"slowest hover failsafe {worst('hover_after_s'):.3f} s (limit {HOVER_WITHIN_S} s + one "
+                 f"autopilot step; {DIAGNOSTICS_PERIOD_S} s resolution in bags without the failsafe's own times), "
+                 f"largest camera jump at a restart's first reference "
                  f"{worst('camera_jump_deg', fault='kill'):.2f} deg (a frozen controller resumes from where it was, "
                  f"the gimbal rejoins it), fastest flown camera around a camera controller's fault "
                  f"{worst('camera_rate_at_rejoin_deg_s'):.1f} deg/s (limit 20)")

@@ -104,3 +104,19 @@ def test_heading_selector_prefers_live_camera_and_wraps_the_short_way():
     psis = np.unwrap([o[0] for o in outs])
     assert psis[-1] == pytest.approx(math.radians(181), abs=1e-6)  # +2 deg through 180, not -358 deg
     assert np.max(np.abs(np.diff(psis))) <= math.radians(30) * 0.01 + 1e-12
+
+
+def test_guard_reports_when_its_failsafe_engaged_and_the_last_setpoint_it_took():
+    """What /diagnostics carries (failsafe_since, last_setpoint_stamp) so that a reader times the failsafe exactly."""
+    g = SetpointGuard(stale_timeout=0.5)
+    assert g.hover_since is None and g.last_good_stamp is None
+    for k in range(100):
+        t = 0.01 * k
+        assert g.submit(FlatSetpoint.hover([0.0, 0.0, 5.0]), t) == OK
+        g.current(t, np.array([0.0, 0.0, 5.0]), np.zeros(3))
+    last = 0.99
+    steps = [last + 0.01 * k for k in range(1, 80)]
+    engaged = next(t for t in steps if g.current(t, np.array([0.0, 0.0, 5.0]), np.zeros(3)).failsafe)
+    assert g.last_good_stamp == pytest.approx(last)
+    assert g.hover_since == pytest.approx(engaged) and 0.5 < engaged - last <= 0.5 + 0.011
+    assert g.submit(FlatSetpoint.hover([0.0, 0.0, 5.0]), engaged + 0.01) == OK and g.hover_since is None

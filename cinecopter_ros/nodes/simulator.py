@@ -244,6 +244,8 @@ class SimulatorNode(Node):
             transforms = self.sim.transforms()
             zoom = float(self.sim.zoom.value)
             last = getattr(self, "last", None)
+            guard = self.sim.autopilot.guard
+            failsafe_times = (guard.hover_since, guard.last_good_stamp)
         self.odom_pub.publish(odometry_message(stamp, odom))
         self.truth_pub.publish(odometry_message(stamp, truth))
 
@@ -258,9 +260,11 @@ class SimulatorNode(Node):
         self.zoom_pub.publish(Float64(data=zoom))
         self.tf_pub.publish(tf_message(stamp, transforms))
         if step % self.diag_every < self.output_every:
-            self.diag_pub.publish(self.diagnostics(stamp, last))
+            self.diag_pub.publish(self.diagnostics(stamp, last, failsafe_times))
 
-    def diagnostics(self, stamp, out) -> DiagnosticArray:
+    def diagnostics(self, stamp, out, failsafe_times=(None, None)) -> DiagnosticArray:
+        """``failsafe_times``: (sim time the hover failsafe engaged, stamp of the newest setpoint taken), so a
+        reader times the failsafe exactly, not to the diagnostics period."""
         status = DiagnosticStatus(name="simulator/autopilot", hardware_id="sim")
         if self.error:
             status.level, status.message = DiagnosticStatus.ERROR, self.error
@@ -275,6 +279,9 @@ class SimulatorNode(Node):
                       "thrust_direction_error": f"{c.thrust_direction_error:.6f}",
                       "ground_angle": f"{c.ground_angle:.6f}", "saturated": str(bool(c.saturated)).lower(),
                       "fix_age": f"{out.fix_age:.3f}"}
+            since, good = failsafe_times
+            values["failsafe_since"] = "" if since is None else f"{since:.4f}"
+            values["last_setpoint_stamp"] = "" if good is None else f"{good:.4f}"
             values.update({f"max_{k}": f"{v:.6f}" for k, v in self.worst.items()})
             values["last_rejected_reference"] = self.last_rejection
             link = self.sim.camera_reference

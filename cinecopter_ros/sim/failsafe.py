@@ -209,6 +209,16 @@ class SetpointGuard:
         sp = self._good if age <= 1e-9 else slowing_extrapolation(self._good, age, self.brake_deceleration)
         return GuardOutput(sp, status, False)
 
+    @property
+    def hover_since(self) -> float | None:
+        """Sim time the hover failsafe engaged (None when not hovering on it)."""
+        return None if self._hover is None else self._hover.t0
+
+    @property
+    def last_good_stamp(self) -> float | None:
+        """Stamp of the newest setpoint taken (None before the first)."""
+        return self._good_time
+
     def _stop(self, now: float, position, velocity) -> BrakingStop:
         v = np.asarray(velocity, dtype=float).copy()
         return BrakingStop(float(now), np.asarray(position, dtype=float).copy(), v,
