@@ -33,7 +33,7 @@ def test_chaos_flight_executor_killed_hovers_and_ends_with_a_clear_result(tmp_pa
     assert not r.violations, r.violations
     assert r.exit_code == 4 and "mission_executor" in r.message, (r.exit_code, r.message)
     # the simulator times its failsafe itself (/diagnostics failsafe_since): 0.5 s and at most one autopilot step
-    assert r.figures["reference_losses"] >= 1 and 0.5 <= r.figures["hover_after_s"] <= 0.511, r.figures
+    assert r.figures["reference_losses"] >= 1 and 0.5 - 1e-6 <= r.figures["hover_after_s"] <= 0.511, r.figures
     assert r.figures["corridor_excess_m"] <= 0.5 and r.figures["min_altitude_m"] >= 0.5, r.figures
     assert r.figures["rejoined"] is True  # the restarted executor serves /mission/execute again
     assert sum(r.second_client.values()) > 0
