@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -74,6 +75,10 @@ def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
     r = fly_one(11, tmp_path, real_time_factor=rtf, node="camera_controller", plan="example1", fault="freeze")
     assert r.kill.fault == "freeze" and r.kill.restarted, r.kill
     assert not r.violations, r.violations
+    # the executor's stream never stops for the frozen node: Fast DDS's default 1 s health check of a full
+    # shared-memory port stopped it for 1.0 s in about one run in eight (config/fastdds.xml: 10 ms)
+    stamps = np.array(sorted(read_flight(tmp_path / "flight-0011" / "flight.mcap")["setpoints"])) * 1e-9
+    assert np.diff(stamps).max() < 0.3, f"the setpoints stopped for {np.diff(stamps).max():.2f} s"
     assert r.exit_code == 0, r.message
     assert r.figures["rejoined"] is True
     print(f"camera frozen {r.kill.delay_s:.2f} s: flown camera rate around the resumption "
