@@ -6,15 +6,17 @@
   a frozen or starved node), the writer checks whether that reader is alive and waits up to
   healthy_check_timeout_ms for it before giving it up; Fast DDS's default of 1000 ms stopped the mission
   executor's 100 Hz stream for a second whenever the camera controller was frozen (SIGSTOP) at the wrong moment,
-  and the autopilot's hover failsafe took over (test_chaos_flights.py, about one run in eight). 10 ms is below one
-  period of the stream; a reader that fell that far behind has lost its queue anyway.
+  and the autopilot's hover failsafe took over (test_chaos_flights.py, about one run in eight). 100 ms is what the
+  autopilot rides out without braking (sim/failsafe.py: it slows down only after 0.1 s without a setpoint). 10 ms
+  cured the stall too (10 of 10 re-runs), but its one suite run lost a service response and flew a 20.4 deg/s
+  camera, possibly readers merely slow for 10 ms given up on (not established).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
       <transport_id>cinecopter_shm</transport_id>
       <type>SHM</type>
-      <healthy_check_timeout_ms>10</healthy_check_timeout_ms>
+      <healthy_check_timeout_ms>100</healthy_check_timeout_ms>
     </transport_descriptor>
     <transport_descriptor>
       <transport_id>cinecopter_udp</transport_id>
