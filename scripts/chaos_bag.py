@@ -63,10 +63,8 @@ def check_flight(path: Path, kill, restart_log: str = "") -> tuple[dict, list]:
     plans = {m.plan_id: m for _, m in bag["/flight_plan/active"]}
     trajs = {m.plan_id: m for _, m in bag["/trajectory/active"]}
 
-    fs = [(_stamp(m) if m.header.stamp.sec or m.header.stamp.nanosec else t, any(
-        kv.key == "failsafe" and kv.value == "true" for s in m.status for kv in s.values))
-        for t, m in bag["/diagnostics"]]
-    guard_times = [_guard_times(m) for _, m in bag["/diagnostics"]]
+    autopilot = [_autopilot_state(t, m) for t, m in bag["/diagnostics"]]
+    fs = [(t, on) for t, on, _ in autopilot]
     # corridor of the leg flown: the plan and trajectory time of the latest reference at each drone sample; while
     # the autopilot hovers on its failsafe it follows no reference: the leg is the one it was on when it began
     mission = (t_truth >= t_sp[0]) & (t_truth <= t_sp[-1] + 5.0)
@@ -124,7 +122,7 @@ def check_flight(path: Path, kill, restart_log: str = "") -> tuple[dict, list]:
     for last, resumed in ends:
         if min(resumed, t_end_bag) - last <= HOVER_WITHIN_S + DIAGNOSTICS_PERIOD_S:
             continue  # not long enough to see whether the failsafe engaged
-        engaged = [(t, times) for (t, on), times in zip(fs, guard_times) if on and t > last]
+        engaged = [(t, times) for t, on, times in autopilot if on and t > last]
         if engaged and engaged[0][0] <= resumed:
             t, (since, good) = engaged[0]
             # the simulator's own times when it reports them: exact, and blind to setpoints the recorder lost
@@ -145,14 +143,18 @@ def check_flight(path: Path, kill, restart_log: str = "") -> tuple[dict, list]:
     return figures, violations
 
 
-def _guard_times(diagnostics) -> tuple[float | None, float | None]:
-    """(sim time the hover failsafe engaged, stamp of the newest setpoint it had taken) from the simulator's
-    /diagnostics, or Nones where it does not report them."""
+def _autopilot_state(log_time: float, diagnostics) -> tuple[float, bool, tuple]:
+    """One /diagnostics message of the simulator read once: (its stamp, else the log time; hovering on the
+    failsafe; (sim time the failsafe engaged, stamp of the newest setpoint taken), Nones where not reported)."""
     values = {kv.key: kv.value for s in diagnostics.status for kv in s.values}
+    stamp = diagnostics.header.stamp
+    t = _stamp(diagnostics) if stamp.sec or stamp.nanosec else log_time
     try:
-        return float(values["failsafe_since"]), float(values["last_setpoint_stamp"])
+        times = (float(values["failsafe_since"]), float(values["last_setpoint_stamp"]))
     except (KeyError, ValueError):
-        return None, None
+        times = (None, None)
+    on = any(kv.key == "failsafe" and kv.value == "true" for s in diagnostics.status for kv in s.values)
+    return t, on, times
 
 
 def _rejoin(bag: dict, kill, restart_log: str, violations: list) -> dict:

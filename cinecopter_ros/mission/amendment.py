@@ -7,7 +7,7 @@ import numpy as np
 
 from cinecopter_ros.flightplan.accepted import AcceptedPlan, disagreement
 from cinecopter_ros.mission.updates import TrajectoryUpdate
-from cinecopter_ros.planning.streaming import MIN_SPLICE_DISTANCE
+from cinecopter_ros.planning.streaming import at_waypoint
 
 
 #: Relative speed excess tolerated at the splice (the planner's own verification tolerance is of this order).
@@ -54,12 +54,12 @@ def splice_point(base: TrajectoryUpdate, flown: AcceptedPlan, amended: AcceptedP
     if why:
         return f"too late to splice before waypoint {leg} (the drone flies towards it at t = {t:.2f} s): {why}"
     values = base.trajectory.derivatives(t, 4)
-    if t != passage and amended.prepared.legs[leg - 1].hold == 0 and \
-            np.linalg.norm(amended.prepared.positions[leg] - values[0]) < MIN_SPLICE_DISTANCE:
+    flight_leg = amended.prepared.legs[leg - 1].hold == 0
+    if t != passage and flight_leg and at_waypoint(amended.prepared, leg, values[0]):
         return (f"too late: the drone reaches waypoint {leg} at the earliest splice (t = {t:.2f} s), with no later "
                 f"waypoint passage planned to splice at")
     speed, allowed = float(np.linalg.norm(values[1])), float(amended.prepared.legs[leg - 1].speed)
-    if amended.prepared.legs[leg - 1].hold == 0 and speed > allowed * (1 + SPEED_TOLERANCE):
+    if flight_leg and speed > allowed * (1 + SPEED_TOLERANCE):
         return (f"the drone flies leg {leg} at {speed:.2f} m/s at the earliest splice (t = {t:.2f} s), above that "
                 f"leg's amended speed {allowed:.2f} m/s: amend the speed of the legs after it")
     return SplicePoint(t, tuple(values[i] for i in range(4)), leg, following)

@@ -281,6 +281,11 @@ def _merge_dense(a: dict, b: dict) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------------- the core
+def at_waypoint(prepared: PreparedPlan, leg: int, position) -> bool:
+    """True when ``position`` lies within MIN_SPLICE_DISTANCE of waypoint ``leg``: no partial leg left to plan."""
+    return bool(np.linalg.norm(prepared.positions[leg] - np.asarray(position, float)) < MIN_SPLICE_DISTANCE)
+
+
 def _check_start(prepared: PreparedPlan, start: StartState) -> None:
     N = len(prepared.legs)
     if not (1 <= int(start.leg) <= N):
@@ -300,7 +305,7 @@ def _check_start(prepared: PreparedPlan, start: StartState) -> None:
     if offset >= leg.corridor_radius:
         raise ValueError(f"start: position {g[:, 0].tolist()} is {offset:.3f} m from the axis of leg {start.leg}, "
                          f"outside its corridor (radius {leg.corridor_radius:g} m)")
-    if np.linalg.norm(w1 - g[:, 0]) < MIN_SPLICE_DISTANCE:
+    if at_waypoint(prepared, start.leg, g[:, 0]):
         raise ValueError(f"start: position within {MIN_SPLICE_DISTANCE} m of waypoint {start.leg}: splice on the "
                          f"next leg instead")
 
