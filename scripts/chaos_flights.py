@@ -82,6 +82,12 @@ def _pid(run_dir: Path, name: str) -> int | None:
         return None
 
 
+def _not_running(name: str, fly: subprocess.Popen) -> str:
+    """Why the fault could not be applied: fly had already ended (it stops every node), or the node alone is gone."""
+    code = fly.poll()
+    return f"{name} not running" if code is None else f"fly had ended before the fault (exit {code})"
+
+
 def _process_snapshot(pid: int) -> tuple[list[str], dict, str]:
     """The command line, environment and working directory of a running process, to restart it identically."""
     cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[:-1]
@@ -100,7 +106,7 @@ class Restarter:
     def kill_and_restart(self, name: str, delay_s: float, fly: subprocess.Popen) -> str:
         pid = _pid(self.run_dir, name)
         if pid is None:
-            return f"{name} not running"
+            return _not_running(name, fly)
         cmd, env, cwd = _process_snapshot(pid)
         try:
             os.killpg(pid, signal.SIGKILL)  # fly starts every node in its own session
@@ -122,7 +128,7 @@ class Restarter:
         go on where they were, their sockets' queues full of what they missed."""
         pid = _pid(self.run_dir, name)
         if pid is None:
-            return f"{name} not running"
+            return _not_running(name, fly)
         try:
             os.killpg(pid, signal.SIGSTOP)
         except ProcessLookupError:

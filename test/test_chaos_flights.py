@@ -20,6 +20,13 @@ from cinecopter_ros.mission.summary import read_flight  # noqa: E402
 pytestmark = pytest.mark.graph  # node processes over DDS
 
 
+def fault_applied(r, flight_dir) -> str:
+    """The assertion message when the fault was not applied: the flight's own result and the end of fly's stderr
+    (a flight that ended before its fault instant is a failure of the flight, not of the harness)."""
+    tail = (flight_dir / "fly.stderr").read_text(errors="replace").strip().splitlines()[-15:]
+    return f"{r.kill}; fly exit {r.exit_code}: {r.message!r}; stderr:\n" + "\n".join(tail)
+
+
 def late_after(bag, t: float, within: float = 1.0) -> int:
     """Late periods the paced simulator counted (its /diagnostics) in the ``within`` s of sim time after ``t``."""
     late = read_flight(bag)["late_periods"]
@@ -30,7 +37,7 @@ def late_after(bag, t: float, within: float = 1.0) -> int:
 @pytest.mark.timeout(600)
 def test_chaos_flight_executor_killed_hovers_and_ends_with_a_clear_result(tmp_path):
     r = fly_one(7, tmp_path, real_time_factor=2.0, node="mission_executor", plan="example1")
-    assert r.kill.restarted, r.kill
+    assert r.kill.restarted, fault_applied(r, tmp_path / f"flight-{r.seed:04d}")
     assert not r.violations, r.violations
     assert r.exit_code == 4 and "mission_executor" in r.message, (r.exit_code, r.message)
     # the simulator times its failsafe itself (/diagnostics failsafe_since): 0.5 s and at most one autopilot step
@@ -49,7 +56,7 @@ def test_chaos_flight_camera_killed_rejoins_without_a_jump(tmp_path):
     # hover failsafe's straight-ahead braking left a corner's corridor by 1.15 m, fixed since), which is not what
     # this test is about
     r = fly_one(11, tmp_path, real_time_factor=1.0, node="camera_controller", plan="example1")
-    assert r.kill.restarted, r.kill
+    assert r.kill.restarted, fault_applied(r, tmp_path / f"flight-{r.seed:04d}")
     assert not r.violations, r.violations
     # flown, or (a loaded machine: the restart's start-up starves the executor of CPU and the paced simulator's
     # hover failsafe latches) abandoned with the autopilot's reason, never a success the drone did not fly
@@ -73,7 +80,7 @@ def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
     bounded rate. In lockstep the simulator stops waiting for it after 1 s of wall time: a 1.5 s stall there flew a
     133 deg/s jump of the filmed camera before (a CI run's 138 deg/s in the windy ANAFI flight)."""
     r = fly_one(11, tmp_path, real_time_factor=rtf, node="camera_controller", plan="example1", fault="freeze")
-    assert r.kill.fault == "freeze" and r.kill.restarted, r.kill
+    assert r.kill.fault == "freeze" and r.kill.restarted, fault_applied(r, tmp_path / "flight-0011")
     assert not r.violations, r.violations
     # An open defect (docs/reliability.md): in about one run in eight at real time the executor's stream stops for
     # exactly 1.0 s while the camera controller is frozen (a stack dump: inside Publisher.publish, Fast DDS waiting
