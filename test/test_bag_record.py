@@ -55,8 +55,9 @@ PUBLISHER = textwrap.dedent("""
     while time.time() < end and not all(p.get_subscription_count() > 0 for _, _, p in live):
         time.sleep(0.05)
     # the publisher sees the match first; give the recorder's side time to match too (slow under load)
+    matched = all(p.get_subscription_count() > 0 for _, _, p in live)
     time.sleep(spec.get("settle", 1.5))
-    print("MATCHED", flush=True)
+    print(f"MATCHED {int(matched)}", flush=True)
     n = max([t.get("count", 0) for t, _, _ in live] + [0])
     period = 1.0 / spec.get("rate", 100.0)
     t0 = time.perf_counter()
@@ -269,6 +270,35 @@ def test_log_time_is_simulation_time_under_use_sim_time(tmp_path, env):
     # stamped with the /clock time (1000 s ...), not the wall clock (~1.7e9 s)
     assert all(1000e9 <= t <= 1001.5e9 for t in times), (times[0], times[-1])
     assert times == sorted(times)
+
+
+def test_a_recorder_on_simulation_time_discovers_and_flushes_while_the_clock_stands_still(tmp_path, env):
+    """Its graph poll and its scheduled flush ran on the node's clock: on simulation time with no /clock (a
+    simulator not started yet, or dead) a topic that appeared after the recorder started was never subscribed, and
+    the last second recorded was never flushed, so a SIGKILL lost it. (The sim-time test above waited 30 s for its
+    subscription for that reason, until /clock ran.)"""
+    out = tmp_path / "still.mcap"
+    rec = _recorder(out, env, "topics:=[/test/stream]", "use_sim_time:=true", "flush_interval:=1.0")
+    end = time.time() + 60
+    while time.time() < end and "recording to" not in rec.stderr.readline():
+        assert rec.poll() is None, rec.stderr.read()
+    pub = _publisher({"topics": [{"name": "/test/stream", "type": "std_msgs/msg/String", "count": 300}],
+                      "rate": 100.0, "wait": 20.0, "linger": 5.0}, env)
+    assert _wait_line(pub, "MATCHED ", timeout=40) == "1", "no subscription while the clock stood still"
+    sent = json.loads(_wait_line(pub, "DONE "))["/test/stream"]
+    time.sleep(1.0 + 0.25 + 0.5)  # a flush interval, a tick of the flush timer, a margin
+    rec.send_signal(signal.SIGKILL)
+    rec.communicate(timeout=10)
+    pub.kill()
+    pub.communicate(timeout=10)
+    n = 0
+    with open(out, "rb") as f:
+        try:
+            for _m in NonSeekingReader(f).iter_messages(log_time_order=False):
+                n += 1
+        except McapError as exc:
+            assert type(exc).__name__ == "EndOfFile"
+    assert n == sent == 300, (n, sent)
 
 
 def test_bad_parameters_exit_2_with_a_message(tmp_path, env):

@@ -9,7 +9,7 @@ time under ``use_sim_time``) and finalizes the file on SIGINT/SIGTERM (or after 
 Parameters (``--ros-args -p name:=value`` or ``--params-file``):
   output (string, required), topics (string[]; empty = all), regex, exclude (strings, full-match),
   include_hidden (bool), compression (zstd|lz4|none), chunk_size (bytes), flush_interval (s, default 1),
-  poll_interval (s, default 0.1), duration (s, 0 = until signalled), executor (events|single),
+  poll_interval (s of wall time, default 0.1), duration (s, 0 = until signalled), executor (events|single),
   depth (the subscriptions' history depth, default 1000: matching ignores it, a deep history absorbs
   bursts while Python is busy), overwrite (bool).
 Exit codes: 0 ok, 1 write failure (disk full...), 2 bad parameters.
@@ -21,6 +21,8 @@ import sys
 import threading
 import time
 
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock import ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -85,8 +87,12 @@ class RecorderNode(Node):
         self._seen: dict[str, str] = {}           # topic -> type handled (recorded or skipped)
         self._clock = self.get_clock()
         self._started = time.monotonic()
-        self.create_timer(float(p["poll_interval"]), self._poll_graph)
-        self.create_timer(0.25, self._tick)
+        # Discovery and the scheduled flush are wall-time duties: on simulation time with the clock standing still
+        # (no simulator yet, or a dead one) node-clock timers never fire, so new topics went unrecorded and what
+        # was recorded stayed unflushed, lost to a SIGKILL.
+        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(p["poll_interval"]), self._poll_graph, clock=steady)
+        self.create_timer(0.25, self._tick, clock=steady)
         self._poll_graph()
         self.get_logger().info(f"recording to {p['output']}")
 
