@@ -25,7 +25,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml") + glob("config/*.xml")),
         ("share/" + PACKAGE + "/config/drones", glob("config/drones/*.yaml")),
         ("share/" + PACKAGE + "/config/plans", glob("config/plans/*.yaml")),
         ("share/" + PACKAGE + "/config/foxglove", glob("config/foxglove/*.json")),

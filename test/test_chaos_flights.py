@@ -82,17 +82,11 @@ def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
     r = fly_one(11, tmp_path, real_time_factor=rtf, node="camera_controller", plan="example1", fault="freeze")
     assert r.kill.fault == "freeze" and r.kill.restarted, fault_applied(r, tmp_path / "flight-0011")
     assert not r.violations, r.violations
-    # An open defect (docs/reliability.md): in about one run in eight at real time the executor's stream stops for
-    # exactly 1.0 s while the camera controller is frozen (a stack dump: inside Publisher.publish, Fast DDS waiting
-    # on the frozen reader's full shared-memory port, its 1000 ms health check), and the autopilot hovers on its
-    # failsafe: then the clear result, never a false success, and the stall is the only one.
+    # the executor's stream never stops for the frozen node: Fast DDS's default 1 s health check of the frozen
+    # reader's shared-memory port stopped it for 1.0 s in about one run in eight (config/fastdds.xml: 100 ms)
     stamps = np.array(sorted(read_flight(tmp_path / "flight-0011" / "flight.mcap")["setpoints"])) * 1e-9
-    gaps = np.diff(stamps)
-    if r.exit_code != 0:
-        assert r.exit_code == 4 and "autopilot hovers on its failsafe" in r.message, r.message
-        assert (gaps > 0.3).sum() == 1 and gaps.max() < 1.2, gaps[gaps > 0.3]
-        return
-    assert gaps.max() < 0.3, f"the setpoints stopped for {gaps.max():.2f} s"
+    assert np.diff(stamps).max() < 0.3, f"the setpoints stopped for {np.diff(stamps).max():.2f} s"
+    assert r.exit_code == 0, r.message
     assert r.figures["rejoined"] is True
     print(f"camera frozen {r.kill.delay_s:.2f} s: flown camera rate around the resumption "
           f"{r.figures['camera_rate_at_rejoin_deg_s']:.2f} deg/s")

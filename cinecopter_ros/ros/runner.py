@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from cinecopter_ros.ros.scheduling import scheduling_error
+from cinecopter_ros.ros.transport import use_graph_transport
 
 
 def settle_garbage_collector() -> None:
@@ -69,6 +70,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     if error:
         print(f"fatal: {error}", file=sys.stderr)
         return 1
+    use_graph_transport()
     rclpy.init(args=sys.argv if args is None else args)
     # rclpy's own handlers turn SIGINT and SIGTERM (what `cinecopter graph down` sends) into a context shutdown;
     # a Python-level handler would only run once the executor's wait returns. The loop re-checks the context
@@ -123,6 +125,7 @@ def signal_stopped_context(args: list[str] | None = None):
     context = rclpy.Context()
     owned: list[Node] = []
     try:
+        use_graph_transport()
         rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
         yield context, stop, owned.append
     finally:
