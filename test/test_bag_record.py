@@ -279,18 +279,22 @@ def test_a_recorder_on_simulation_time_discovers_and_flushes_while_the_clock_sta
     subscription for that reason, until /clock ran.)"""
     out = tmp_path / "still.mcap"
     rec = _recorder(out, env, "topics:=[/test/stream]", "use_sim_time:=true", "flush_interval:=1.0")
-    end = time.time() + 60
-    while time.time() < end and "recording to" not in rec.stderr.readline():
-        assert rec.poll() is None, rec.stderr.read()
-    pub = _publisher({"topics": [{"name": "/test/stream", "type": "std_msgs/msg/String", "count": 300}],
-                      "rate": 100.0, "wait": 20.0, "linger": 5.0}, env)
-    assert _wait_line(pub, "MATCHED ", timeout=40) == "1", "no subscription while the clock stood still"
-    sent = json.loads(_wait_line(pub, "DONE "))["/test/stream"]
-    time.sleep(1.0 + 0.25 + 0.5)  # a flush interval, a tick of the flush timer, a margin
-    rec.send_signal(signal.SIGKILL)
-    rec.communicate(timeout=10)
-    pub.kill()
-    pub.communicate(timeout=10)
+    pub = None
+    try:
+        end = time.time() + 60
+        while time.time() < end and "recording to" not in rec.stderr.readline():
+            assert rec.poll() is None, rec.stderr.read()
+        pub = _publisher({"topics": [{"name": "/test/stream", "type": "std_msgs/msg/String", "count": 300}],
+                          "rate": 100.0, "wait": 20.0, "linger": 5.0}, env)
+        assert _wait_line(pub, "MATCHED ", timeout=40) == "1", "no subscription while the clock stood still"
+        sent = json.loads(_wait_line(pub, "DONE "))["/test/stream"]
+        time.sleep(1.0 + 0.25 + 0.5)  # a flush interval, a tick of the flush timer, a margin
+    finally:  # killed whatever happened: a recorder left running would record into the next test's domain
+        rec.send_signal(signal.SIGKILL)
+        rec.communicate(timeout=10)
+        if pub is not None:
+            pub.kill()
+            pub.communicate(timeout=10)
     n = 0
     with open(out, "rb") as f:
         try:
