@@ -52,10 +52,10 @@ PUBLISHER = textwrap.dedent("""
     print("LATCHED", flush=True)
     live = [(t, cls, p) for t, cls, p in pubs if not t.get("latched")]
     end = time.time() + spec.get("wait", 30.0)
-    while time.time() < end and not all(p.get_subscription_count() > 0 for _, _, p in live):
+    matched = False
+    while time.time() < end and not (matched := all(p.get_subscription_count() > 0 for _, _, p in live)):
         time.sleep(0.05)
     # the publisher sees the match first; give the recorder's side time to match too (slow under load)
-    matched = all(p.get_subscription_count() > 0 for _, _, p in live)
     time.sleep(spec.get("settle", 1.5))
     print(f"MATCHED {int(matched)}", flush=True)
     n = max([t.get("count", 0) for t, _, _ in live] + [0])
@@ -125,6 +125,19 @@ def _stop(proc, sig=signal.SIGINT, timeout: float = 20.0):
     return proc.returncode, out, err
 
 
+def _killed_file_messages(path: Path) -> list:
+    """The messages of a SIGKILLed recorder's file by the linear (non-indexed) reader: everything up to its last
+    flush, then a clean end-of-file error and nothing else."""
+    out = []
+    with open(path, "rb") as f:
+        try:
+            for _s, _c, m in NonSeekingReader(f).iter_messages(log_time_order=False):
+                out.append(m)
+        except McapError as exc:
+            assert type(exc).__name__ == "EndOfFile"
+    return out
+
+
 def _rosbags_counts(path: Path) -> dict:
     counts = {}
     with AnyReader([path]) as reader:
@@ -188,14 +201,7 @@ def test_sigkill_loses_at_most_the_last_flush_and_recover_rebuilds(tmp_path, env
     rec.communicate(timeout=10)
     pub.kill()
     pub.communicate(timeout=10)
-    # linear (non-indexed) reader: everything up to the last flush, then a clean end-of-file error
-    stamps = []
-    with open(out, "rb") as f:
-        try:
-            for _s, _c, m in NonSeekingReader(f).iter_messages(log_time_order=False):
-                stamps.append(float(m.data[8:].split(b"\x00")[0].split(b" ")[1]))
-        except McapError as exc:
-            assert type(exc).__name__ == "EndOfFile"
+    stamps = [float(m.data[8:].split(b"\x00")[0].split(b" ")[1]) for m in _killed_file_messages(out)]
     assert len(stamps) > 150
     # every message published up to one flush interval (+0.5 s margin for delivery) before the kill is there
     assert max(stamps) >= killed_at - 1.0 - 0.5, (max(stamps), killed_at)
@@ -295,13 +301,7 @@ def test_a_recorder_on_simulation_time_discovers_and_flushes_while_the_clock_sta
         if pub is not None:
             pub.kill()
             pub.communicate(timeout=10)
-    n = 0
-    with open(out, "rb") as f:
-        try:
-            for _m in NonSeekingReader(f).iter_messages(log_time_order=False):
-                n += 1
-        except McapError as exc:
-            assert type(exc).__name__ == "EndOfFile"
+    n = len(_killed_file_messages(out))
     assert n == sent == 300, (n, sent)
 
 
