@@ -1,26 +1,26 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  Fast DDS transports of every node of the graph (ros/transport.py points FASTRTPS_DEFAULT_PROFILES_FILE here
-  unless the user already set it): the built-in pair, shared memory for this host and UDPv4 for discovery and
-  other hosts, with one change. When a writer opens a reader's shared-memory port (its first message to a newly
-  matched reader, or again after the port was found dead: a frozen or killed node), it checks inside the publish
-  call that the port's listeners answer, sleeping a third of healthy_check_timeout_ms between checks, for up to
-  healthy_check_timeout_ms. The value is the port's, set by the reader that created it. Fast DDS's 1000 ms cost
-  a writer up to 333 ms for each reader that appeared while idle (a plain 100 Hz writer: 0.33 s publishes when
-  readers joined; the durability test's publisher stopped 2.6 s while five recorders started) and 1.0 s behind a
-  frozen reader (the mission executor's 100 Hz stream behind a frozen camera controller: the autopilot hovered
-  on its failsafe). At 100 ms the same writer's longest publish was 1.5-7.8 ms. 100 ms is also what the autopilot
-  rides out without braking (sim/failsafe.py slows down after 0.1 s without a setpoint). 10 ms cured the stall
-  as well, but its one suite run lost a service response and flew a 20.4 deg/s camera: a listener then wakes every
-  3 ms, and one not scheduled within 10 ms is given up on.
+  Fast DDS transport of every node of the graph on an open discovery range (ROS_AUTOMATIC_DISCOVERY_RANGE unset,
+  SUBNET or OFF; ros/transport.py points FASTRTPS_DEFAULT_PROFILES_FILE here unless the user already set it): UDPv4
+  only, Fast DDS's discovery otherwise unchanged. config/fastdds_localhost.xml is the same on the loopback interface,
+  for LOCALHOST.
+
+  Why no shared memory: Fast DDS's shared-memory transport stops a writer inside publish in ways no setting removes
+  once a node is killed or frozen, which chaos flights do on purpose:
+  - a process SIGKILLed while it holds a port's interprocess mutex leaves it locked; the next writer to open that
+    port waits 2 s for it (a compile-time constant) before it takes the mutex over: a 100 Hz publisher stopped
+    2.001 s in 2 of 45 runs of the recorder-durability test;
+  - a writer opening a reader's port (a newly matched reader, or one found dead) waits for the port's listeners for
+    up to the health-check timeout, 1000 ms by default (0.33 s per idle reader that joined; 1.0 s behind a frozen
+    one). rmw_fastrtps's LOCALHOST mode adds a shared-memory transport of its own with that default whatever the
+    profile says, which is why the localhost profile replaces the LOCALHOST range instead of adding to it;
+  - a reader started next to a running graph received its first message 0.5-2.7 s after it subscribed in most
+    runs (0.02-0.08 s over UDP).
+  Over UDP on loopback the lockstep graph flies within 0-8 % of its speed with shared memory (docs/benchmarks.md),
+  and a send to a dead or frozen reader never blocks: the datagram is dropped and reliability resends it.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>cinecopter_shm</transport_id>
-      <type>SHM</type>
-      <healthy_check_timeout_ms>100</healthy_check_timeout_ms>
-    </transport_descriptor>
     <transport_descriptor>
       <transport_id>cinecopter_udp</transport_id>
       <type>UDPv4</type>
@@ -29,7 +29,6 @@
   <participant profile_name="cinecopter_graph" is_default_profile="true">
     <rtps>
       <userTransports>
-        <transport_id>cinecopter_shm</transport_id>
         <transport_id>cinecopter_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>

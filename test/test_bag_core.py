@@ -281,6 +281,22 @@ def test_topic_selection_all_list_regex_exclude_hidden():
         TopicSelector(["odom"])
 
 
+def test_the_recorder_says_once_per_topic_when_its_first_message_arrives(tmp_path):
+    """Subscribed is not receiving (DDS matches a late joiner later): the user is told when a topic starts."""
+    from std_msgs.msg import String
+    said = []
+    rec = Recorder(BagWriter(tmp_path / "t.mcap"), info=said.append)
+    x = rec.offer("/x", "std_msgs/msg/String", [qos.profile()])
+    y = rec.offer("/y", "std_msgs/msg/String", [qos.profile()])
+    assert said == []
+    for i in range(3):
+        assert rec.record(x, "/x", serialize_message(String(data=str(i))), 10 + i)
+    assert said == ["receiving /x"]
+    assert rec.record(y, "/y", serialize_message(String(data="y")), 20)
+    assert said == ["receiving /x", "receiving /y"]
+    rec.close()
+
+
 def test_type_change_is_refused_with_a_warning_and_first_type_kept(tmp_path):
     from std_msgs.msg import Int32, String
     warnings = []

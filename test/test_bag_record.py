@@ -68,7 +68,11 @@ PUBLISHER = textwrap.dedent("""
             time.sleep(d)
         for t, cls, p in live:
             if i < t.get("count", 0):
+                a = time.perf_counter()
                 p.publish(fill(cls(), i)); counts[t["name"]] += 1
+                b = time.perf_counter()
+                if b - a > 0.05 or a - due > 0.1:  # a stall of the writer, not of the readers
+                    print(f"SLOW {i} {time.time():.3f} late {a - due:.3f} publish {b - a:.3f}", flush=True)
     print("DONE " + json.dumps(counts), flush=True)
     time.sleep(spec.get("linger", 1.0))
     node.destroy_node()

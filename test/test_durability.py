@@ -4,6 +4,9 @@
   `cinecopter bag recover` keeps every message received more than one flush interval (1 s) before the kill, as one
   contiguous run, and what it writes is read whole by rosbags and by the mcap library (indexed and linear, CRCs
   checked); a recorder killed before its file holds an MCAP header gets a clear refusal, never a bad file.
+  "Received" counts from the recorder's `receiving TOPIC` line (its first message), not from its subscription;
+  that first message comes within a second of the subscription, and the publisher never stops a publish for
+  0.5 s (both failed over Fast DDS's shared-memory transport: config/fastdds.xml).
 * The plan store, with 8 clients submitting concurrently while the server is SIGKILLed and restarted: every plan
   acknowledged as accepted is listed afterwards under its id and name, with its exact text; no id is acknowledged
   twice; every index entry has its complete plan file.
@@ -32,6 +35,7 @@ from bench_server import answers, graph_env, plan_named, start_clients, start_se
 
 from cinecopter_ros.bag.errors import InvalidBagError  # noqa: E402
 from cinecopter_ros.bag.recover import recover  # noqa: E402
+from cinecopter_ros.ros.transport import graph_transport  # noqa: E402
 
 pytestmark = pytest.mark.graph  # node processes over DDS
 
@@ -45,6 +49,7 @@ def env():
     e = graph_env()
     e["ROS_DOMAIN_ID"] = str(random.randint(100, 200))
     e["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+    graph_transport(e)  # the publisher too is a node of the graph
     return e
 
 
@@ -109,8 +114,14 @@ def test_recorder_sigkill_at_random_instants_loses_at_most_the_last_flush(tmp_pa
             deadline = time.time() + 60
             while pending and time.time() < deadline:
                 for r in list(pending):
-                    if "seen" not in r and "recording /test/stream" in r["log"].read_text(errors="replace"):
-                        r["seen"] = time.time()  # subscribed (the recorder says so once it has)
+                    if "seen" not in r:
+                        log = r["log"].read_text(errors="replace")
+                        if "subscribed" not in r and "recording /test/stream" in log:
+                            r["subscribed"] = time.time()
+                        if "receiving /test/stream" in log:
+                            # its first message: how long DDS took to match a late-joining reader is no loss
+                            r["seen"] = time.time()
+                            r.setdefault("subscribed", r["seen"])
                     base = r["started"] if r["early"] else r.get("seen")
                     if base is not None and time.time() >= base + r["delay"]:
                         r["proc"].send_signal(signal.SIGKILL)
@@ -123,14 +134,23 @@ def test_recorder_sigkill_at_random_instants_loses_at_most_the_last_flush(tmp_pa
                 figures.append(_judge(r, tmp_path))
     finally:
         pub.kill()
-        pub.communicate(timeout=10)
+        out, _err = pub.communicate(timeout=10)
+        slow = [line for line in out.splitlines() if line.startswith("SLOW")]
+        print(f"\npublisher stalls (late > 0.1 s or publish > 0.05 s): {len(slow)}", *slow[:20], sep="\n")
     long_runs = [f["lost_s"] for f in figures if f["lost_s"] is not None and f["recording_s"] > FLUSH_S + DELIVERY_S]
+    matching = [f["matching_s"] for f in figures if f["matching_s"] is not None]
     print(f"\nrecorder SIGKILL runs: {len(figures)}; recovered files {sum(f['recovered'] for f in figures)} "
           f"({sum(f['messages'] for f in figures)} messages), refused (killed before its MCAP header) "
           f"{sum(f['refused'] for f in figures)}; worst time lost before the kill {max(long_runs):.3f} s "
           f"(runs recording > {FLUSH_S + DELIVERY_S:g} s: {len(long_runs)}; publish-to-kill, delivery included); "
-          f"unreadable files 0")
+          f"unreadable files 0; subscribed to first message: worst {max(matching, default=0.0):.3f} s; "
+          f"publisher stalls {len(slow)}")
     assert len(figures) == RUNS
+    # over Fast DDS's shared memory: a publish stopped 2.0 s (a killed recorder's port mutex) in 2 of 45 runs, and
+    # a recorder's first message came 0.5-2.7 s after it subscribed in most runs; over UDP 0 and 0.02-0.08 s
+    worst_publish = max([float(line.split()[-1]) for line in slow], default=0.0)
+    assert worst_publish < 0.5, f"the publisher stopped {worst_publish:.3f} s inside one publish"
+    assert max(matching, default=0.0) < FLUSH_S, "a recorder received its first message after a second or more"
     assert sum(f["recovered"] and f["messages"] > 0 for f in figures) >= RUNS // 2
 
 
@@ -138,7 +158,8 @@ def _judge(r: dict, tmp_path: Path) -> dict:
     out, killed = r["out"], r["killed"]
     fixed = tmp_path / f"fixed-{r['k']}.mcap"
     fig = {"k": r["k"], "recovered": False, "refused": False, "messages": 0, "lost_s": None,
-           "recording_s": killed - r["seen"] if "seen" in r else 0.0}
+           "recording_s": killed - r["seen"] if "seen" in r else 0.0,
+           "matching_s": r["seen"] - r["subscribed"] if "seen" in r else None}
     try:
         report = recover(out, fixed)
     except InvalidBagError as exc:

@@ -21,6 +21,7 @@ def test_wheel_carries_the_ament_data_files_and_console_scripts(tmp_path):
     assert "share/cinecopter_ros/config/drones/bebop2.yaml" in data
     assert "share/cinecopter_ros/config/plans/example1.yaml" in data
     assert "share/cinecopter_ros/config/fastdds.xml" in data
+    assert "share/cinecopter_ros/config/fastdds_localhost.xml" in data
     assert any(n.startswith("cinecopter_ros/nodes/") for n in names)
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     scripts = configparser.ConfigParser()

@@ -1,5 +1,6 @@
-"""The graph's Fast DDS profile (config/fastdds.xml, ros/transport.py): every node loads it without a parser error,
-and a user's own profile file wins."""
+"""The graph's Fast DDS transport (config/fastdds*.xml, ros/transport.py): every node loads its profile without a
+parser error, the LOCALHOST range gets the loopback profile in its place, a user's own profile file wins, and a
+writer never stops for readers that join, die or freeze."""
 from __future__ import annotations
 
 import json
@@ -10,36 +11,56 @@ import time
 
 import pytest
 
-from cinecopter_ros.ros.transport import PROFILES_ENV, use_graph_transport
+from cinecopter_ros.ros.transport import LOCALHOST_ONLY_ENV, PROFILES_ENV, RANGE_ENV, graph_transport
 
 from conftest import ROOT
 
 NODE = ("from cinecopter_ros.ros.transport import use_graph_transport; import os, rclpy; use_graph_transport(); "
-        "rclpy.init(); rclpy.create_node('transport_probe'); print(os.environ['" + PROFILES_ENV + "'])")
+        "rclpy.init(); rclpy.create_node('transport_probe'); "
+        "print(os.environ['" + PROFILES_ENV + "'], os.environ['" + RANGE_ENV + "'])")
+
+
+def _shm_files() -> set[str]:
+    return {f for f in os.listdir("/dev/shm") if "fastrtps" in f}
 
 
 @pytest.mark.graph
-def test_a_node_loads_the_graph_profile_without_a_parser_error(ros_domain, tmp_path):
+def test_a_node_loads_the_graph_profile_without_a_parser_error_and_uses_no_shared_memory(ros_domain, tmp_path):
     env = {k: v for k, v in os.environ.items() if k != PROFILES_ENV}
+    env[RANGE_ENV] = "LOCALHOST"
+    before = _shm_files()
     out = subprocess.run([sys.executable, "-c", NODE], capture_output=True, text=True, timeout=60, env=env, cwd=ROOT)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == str(ROOT / "config" / "fastdds.xml")
+    assert out.stdout.split() == [str(ROOT / "config" / "fastdds_localhost.xml"), "SYSTEM_DEFAULT"]
     assert "XMLPARSER" not in out.stdout + out.stderr, (out.stdout, out.stderr)  # Fast DDS logs on stdout
-    # the check above can fail: a profile Fast DDS cannot parse says so on stderr
-    broken = (ROOT / "config" / "fastdds.xml").read_text().replace("<healthy_check_timeout_ms>",
-                                                                   "<healthy_check_timeout>")
-    bad = tmp_path / "broken-fastdds.xml"
-    bad.write_text(broken)
-    out = subprocess.run([sys.executable, "-c", NODE], capture_output=True, text=True, timeout=60,
-                         env={**env, PROFILES_ENV: str(bad)}, cwd=ROOT)
-    assert out.stdout.strip().splitlines()[-1] == str(bad) and "XMLPARSER" in out.stdout + out.stderr, out
+    # rmw_fastrtps's LOCALHOST mode creates shared-memory segments and ports (/dev/shm/fastrtps_*); the profile none
+    assert not _shm_files() - before, _shm_files() - before
+    # the checks above can fail: a profile Fast DDS cannot parse says so
+    for name in ("fastdds.xml", "fastdds_localhost.xml"):
+        broken = (ROOT / "config" / name).read_text().replace("<type>UDPv4</type>", "<type>UDPv5</type>")
+        bad = tmp_path / f"broken-{name}"
+        bad.write_text(broken)
+        out = subprocess.run([sys.executable, "-c", NODE], capture_output=True, text=True, timeout=60,
+                             env={**env, PROFILES_ENV: str(bad)}, cwd=ROOT)
+        assert out.stdout.strip().splitlines()[-1].split()[0] == str(bad), out
+        assert "XMLPARSER" in out.stdout + out.stderr, out
 
 
-def test_a_users_own_profile_file_wins(monkeypatch):
-    monkeypatch.setenv(PROFILES_ENV, "/somewhere/mine.xml")
-    assert use_graph_transport() == "/somewhere/mine.xml"
-    monkeypatch.delenv(PROFILES_ENV)
-    assert use_graph_transport() == str(ROOT / "config" / "fastdds.xml")
+def test_the_profile_follows_the_discovery_range_and_a_users_own_profile_wins():
+    config = ROOT / "config"
+    env = {RANGE_ENV: "LOCALHOST"}
+    assert graph_transport(env) == str(config / "fastdds_localhost.xml")
+    assert env == {RANGE_ENV: "SYSTEM_DEFAULT", PROFILES_ENV: str(config / "fastdds_localhost.xml")}
+    env = {LOCALHOST_ONLY_ENV: "1"}
+    assert graph_transport(env) == str(config / "fastdds_localhost.xml")
+    assert env == {RANGE_ENV: "SYSTEM_DEFAULT", PROFILES_ENV: str(config / "fastdds_localhost.xml")}
+    for range_ in ({}, {RANGE_ENV: "SUBNET"}, {RANGE_ENV: "OFF"}):
+        env = dict(range_)
+        assert graph_transport(env) == str(config / "fastdds.xml")
+        assert env == {**range_, PROFILES_ENV: str(config / "fastdds.xml")}
+    env = {RANGE_ENV: "LOCALHOST", PROFILES_ENV: "/somewhere/mine.xml"}
+    assert graph_transport(env) == "/somewhere/mine.xml"
+    assert env == {RANGE_ENV: "LOCALHOST", PROFILES_ENV: "/somewhere/mine.xml"}  # the user's setup, untouched
 
 
 WRITER = """
@@ -64,11 +85,11 @@ READER = ("from cinecopter_ros.ros.transport import use_graph_transport; use_gra
 
 @pytest.mark.graph
 def test_a_100hz_writer_never_waits_for_readers_that_join_or_die(ros_domain):
-    """Fast DDS's default shared-memory health check (1000 ms) made a writer sleep inside publish while it opened
-    a newly matched reader's port: 0.33 s per reader that joined idle (the durability test's publisher stopped
-    2.6 s while five recorders started: gaps in their recordings), 1.0 s behind a frozen one (the executor's
-    stream behind a frozen camera controller). Our nodes' ports carry 100 ms (config/fastdds.xml), which bounds
-    the wait for any writer, a plain rclpy one included. Readers join, are killed, and others join."""
+    """Fast DDS's shared-memory transport made a writer sleep inside publish while it opened a newly matched
+    reader's port: 0.33 s per reader that joined idle (the durability test's publisher stopped 2.6 s while five
+    recorders started: gaps in their recordings), 1.0 s behind a frozen one (the executor's stream behind a frozen
+    camera controller). Our nodes offer no shared-memory port (UDP only), so any writer, a plain rclpy one on
+    LOCALHOST included, reaches them over UDP and never waits. Readers join, are killed, and others join."""
     env = {k: v for k, v in os.environ.items() if k != PROFILES_ENV}
     writer = subprocess.Popen([sys.executable, "-c", WRITER, "9"], stdout=subprocess.PIPE, text=True, env=env,
                               cwd=ROOT)
@@ -89,7 +110,7 @@ def test_a_100hz_writer_never_waits_for_readers_that_join_or_die(ros_domain):
             if p.poll() is None:
                 p.kill()
     worst = json.loads(out.strip().splitlines()[-1])["worst_publish_s"]
-    # at 1000 ms the worst publish was 0.33 s in every run (a sleep of a third of the health check); at 100 ms
-    # 1.5-7.8 ms; 0.25 s leaves the scheduler of a loaded machine its margin
+    # readers on shared memory at its default 1000 ms health check: 0.33 s in every run (a sleep of a third of
+    # it); at 100 ms 1.5-7.8 ms; 0.25 s leaves the scheduler of a loaded machine its margin
     print(f"\nworst publish {worst * 1e3:.1f} ms")
     assert worst < 0.25, f"the writer waited {worst:.3f} s in one publish"

@@ -83,10 +83,11 @@ class Recorder:
     """Selects topics, opens channels, writes messages and handles type changes and write failures."""
 
     def __init__(self, writer: BagWriter, selector: TopicSelector | None = None,
-                 warn: Callable[[str], None] = lambda msg: None):
+                 warn: Callable[[str], None] = lambda msg: None, info: Callable[[str], None] = lambda msg: None):
         self.writer = writer
         self.selector = selector or TopicSelector()
         self.warn = warn
+        self.info = info
         self.stats = RecorderStats()
         self.failed: BagWriteError | None = None
         self._types: dict[str, str] = {}
@@ -140,6 +141,9 @@ class Recorder:
             return False
         self.stats.messages += 1
         self.stats.topics[topic] = n
+        if n == 1:
+            # subscribed is not receiving: DDS matches a late-joining reader 0.01-2.6 s after it subscribes
+            self.info(f"receiving {topic}")
         return True
 
     def tick(self) -> None:

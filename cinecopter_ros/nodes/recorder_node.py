@@ -81,7 +81,8 @@ class RecorderNode(Node):
         selector = TopicSelector(p["topics"], p["regex"] or None, p["exclude"] or None, p["include_hidden"])
         writer = BagWriter(p["output"], compression=p["compression"], chunk_size=int(p["chunk_size"]),
                            flush_interval=float(p["flush_interval"]), overwrite=bool(p["overwrite"]))
-        self.recorder = Recorder(writer, selector, warn=lambda m: self.get_logger().warning(m))
+        self.recorder = Recorder(writer, selector, warn=lambda m: self.get_logger().warning(m),
+                                 info=lambda m: self.get_logger().info(m))
         self.stop = stop or threading.Event()
         self._subs: dict[str, object] = {}        # topic -> subscription
         self._seen: dict[str, str] = {}           # topic -> type handled (recorded or skipped)
