@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """What the Foxglove bridge costs the graph: `cinecopter fly` (lockstep, real-time factor unbounded) without the
 bridge, with the bridge and no client, and with the bridge and one client subscribed to every channel (the
-`websockets` client of test/foxglove_client.py, reading everything). Runs are interleaved (one of each per round), so
+`websockets` client of test/foxglove_client.py, reading everything), in this process at normal priority and again on
+SCHED_IDLE (a ground station runs its client on its own computer: there its decoding takes no CPU from the flight,
+here it takes what the flight leaves). Runs are interleaved (one of each per round), so
 the machine's load drifts over all three alike; the ratio of medians is the cost. Not a test: the numbers depend on
 the machine and its load (printed with them).
 """
@@ -32,12 +34,16 @@ def free_port() -> int:
 class Subscriber(threading.Thread):
     """Connects as soon as the bridge listens, subscribes to every channel advertised, reads until stopped."""
 
-    def __init__(self, port: int):
+    def __init__(self, port: int, idle: bool = False):
         super().__init__(daemon=True)
         self.port, self.stop, self.messages, self.channels, self.error = port, threading.Event(), 0, 0, None
+        self.idle = idle
 
     def run(self) -> None:
         from foxglove_client import FoxgloveClient
+        if self.idle:
+            # Linux schedules threads: pid 0 is this thread alone, the flight's processes keep their policy
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
         client = None
         while not self.stop.is_set() and client is None:
             try:
@@ -74,8 +80,8 @@ def fly(plan: str, mode: str, real_time_factor: float = 0.0) -> dict:
         if mode != "none":
             port = free_port()
             cmd += ["--foxglove", str(port)]
-            if mode == "client":
-                sub = Subscriber(port)
+            if mode in ("client", "client_idle"):
+                sub = Subscriber(port, idle=mode == "client_idle")
                 sub.start()
         out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
         if sub is not None:
@@ -111,7 +117,7 @@ def main() -> int:
                     help="0: lockstep, as fast as the graph goes (the cost is the real-time factor lost); 1: paced "
                          "at real time, as a drone flies (the cost is CPU and the periods a node delivered late)")
     args = ap.parse_args()
-    modes = ("none", "idle", "client")
+    modes = ("none", "idle", "client", "client_idle")
     print(f"plan {args.plan}, real-time factor {args.real_time_factor or 'unbounded (lockstep)'}; load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     runs: dict = {m: [] for m in modes}
     for r in range(args.rounds):
@@ -121,14 +127,15 @@ def main() -> int:
                 print(f"round {r + 1} {m}: failed: {d['error']}")
                 continue
             runs[m].append(d)
-            print(f"round {r + 1} {m:<6} x real {d['real_time_factor']:.2f}  late periods {late(d)}  "
+            print(f"round {r + 1} {m:<11} x real {d['real_time_factor']:.2f}  late periods {late(d)}  "
                   f"graph CPU {graph_cpu(d):.1f} s  "
                   f"bridge CPU {bridge_cpu(d):.1f} s  client: {d['client_channels']} channels, "
                   f"{d['client_messages']} messages  (load {os.getloadavg()[0]:.1f})", flush=True)
     base = statistics.median(d["real_time_factor"] for d in runs["none"]) if runs["none"] else float("nan")
     print(f"\n{'mode':<30} {'median x real':>13} {'vs no bridge':>13} {'late periods':>12} {'graph CPU s':>11} "
           f"{'bridge CPU s':>12}  all")
-    labels = {"none": "no bridge", "idle": "bridge, no client", "client": "bridge + 1 client (all topics)"}
+    labels = {"none": "no bridge", "idle": "bridge, no client", "client": "bridge + 1 client (all topics)",
+              "client_idle": "same, client on SCHED_IDLE"}
     for m in modes:
         if not runs[m]:
             continue
