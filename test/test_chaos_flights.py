@@ -85,7 +85,8 @@ def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
     # the executor's stream never stops for the frozen node: Fast DDS's default 1 s health check of the frozen
     # reader's shared-memory port stopped it for 1.0 s in about one run in eight (now UDP only: config/fastdds.xml)
     stamps = np.array(sorted(read_flight(tmp_path / "flight-0011" / "flight.mcap")["setpoints"])) * 1e-9
-    assert np.diff(stamps).max() < 0.3, f"the setpoints stopped for {np.diff(stamps).max():.2f} s"
+    gap = np.diff(stamps).max()
+    assert gap < 0.3, f"the setpoints stopped for {gap:.2f} s"
     assert r.exit_code == 0, r.message
     assert r.figures["rejoined"] is True
     print(f"camera frozen {r.kill.delay_s:.2f} s: flown camera rate around the resumption "
