@@ -54,7 +54,7 @@ def fly_loop(accepted, trajectory, profile, camera_config: CameraControlConfig |
     sc = plan.effective_start_camera()
     home = [float(v) for v in plan.waypoints[0].position]
     sim = Simulator.from_dict(profile.physical, home=home, yaw=math.radians(sc.effective("yaw")),
-                              zoom_range=(profile.zoom_min, profile.zoom_max),
+                              zoom_range=(profile.zoom_min, profile.zoom_max), camera_rate=profile.camera_rate,
                               sensing=sensor_spec(profile.physical.get("sensing"), ""), mismatch=Mismatch(*mismatch),
                               seed=seed, period=period,
                               camera=[math.radians(sc.effective("pitch")), math.radians(sc.effective("roll"))],

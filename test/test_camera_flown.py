@@ -139,7 +139,12 @@ def test_a_subject_that_never_appears_is_replaced_by_the_plans_point(tmp_path):
 
 def test_bad_subject_poses_in_the_graph_are_rejected_and_the_camera_holds_its_course(tmp_path):
     """A tracker of our own publishes the walker on /targets/walker/pose during a real flight, every 7th pose bad in
-    turn: NaN, from the future, 50 m away, at the drone itself. The camera keeps framing the TRUE walker."""
+    turn: NaN, from the future, 50 m away, at the drone itself. The camera keeps framing the TRUE walker.
+
+    The tracker is this test process, which the lockstep graph does not wait for: at the graph's 10x real time a
+    0.25 s stall of it on a loaded machine was 2.4 s without poses, the subject lost and found again (framing 24.7
+    deg off, the camera's swing back filmed at 20.28 deg/s before the gimbal link kept to the bound). A tracker runs
+    at real time; the flight runs at 3x, and the lock-on is counted from the first pose the camera accepted."""
     from geometry_msgs.msg import PoseStamped
     from rosgraph_msgs.msg import Clock
 
@@ -154,7 +159,8 @@ def test_bad_subject_poses_in_the_graph_are_rejected_and_the_camera_holds_its_co
     bag = tmp_path / "bad.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     proc = subprocess.Popen([sys.executable, "-m", "cinecopter_ros.cli.main", "fly",
-                             str(ROOT / "config/plans/follow_walker.yaml"), "--bag", str(bag), "--json"],
+                             str(ROOT / "config/plans/follow_walker.yaml"), "--bag", str(bag), "--json",
+                             "--real-time-factor", "3"],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     old = os.environ.get("ROS_DOMAIN_ID")
     os.environ["ROS_DOMAIN_ID"] = domain
@@ -213,13 +219,15 @@ def test_bad_subject_poses_in_the_graph_are_rejected_and_the_camera_holds_its_co
     assert proc.returncode == 0, err[-2000:]
     doc = json.loads(out)
     assert doc["summary"]["max_camera_rate_deg_s"] <= 20.0
-    diags = subject_diagnostics(bag, "walker")
-    last = diags[-1][1]
+    diags = subject_diagnostics(bag, "walker", stamped=True)
+    last = diags[-1][2]
     for reason in ("not finite", "from the future", "jump", "at the drone"):
         assert reason in last, last
+    assert all("no pose for" not in m for *_, m in diags), "the test's own tracker stopped for over 1 s of graph time"
+    locked = next(t for t, _, m in diags if m.startswith("tracking"))
     c = camera_samples(bag)
     t0 = state["t0"]
-    on = (c[:, 0] > t0 + LOCK_ON_S) & (c[:, 0] < t0 + 40.0)
+    on = (c[:, 0] > locked + LOCK_ON_S) & (c[:, 0] < t0 + 40.0)
     truth = (c[on, 0], walker.position(c[on, 0] - t0))
     e = np.degrees(camera_framing_errors(c[on, 0], c[on, 1:4], c[on, 4:8], np.ones(on.sum(), int), {1: "walker"},
                                          {"walker": truth}))

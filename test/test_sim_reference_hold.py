@@ -267,3 +267,34 @@ def test_chaos_flight_512_turning_with_the_heading_follows_the_drone_not_its_lat
           f"deg/s on a 10 deg/s turn")
     assert yaw[-1] > 55.0  # it turned with the drone
     assert rate[160:].max() <= 15.0 * (1 + 1e-9)
+
+
+def test_bad_subject_poses_flight_references_at_the_bound_that_come_late_in_turn_never_film_faster_than_it():
+    """The flight of test_bad_subject_poses_in_the_graph (a subject lost, then found again, in a loaded lockstep
+    graph): the camera controller's output turns at exactly the profile's 20 deg/s, accelerating, each reference
+    0-30 ms late in turn. Carried forward from its stamp at its own rate, each step of the gimbal moved by the change
+    of that rate times the change of lateness: 20.3 deg/s filmed in the flight, 20.65 here. What the gimbal holds
+    keeps to the camera rate bound."""
+    from cinecopter_ros.quaternion import geodesic_angle
+    from cinecopter_ros.sim.gimbal_reference import GimbalReference
+    bound = math.radians(20.0)
+    g = GimbalReference(hold=0.1, timeout=0.5, max_rate=math.radians(15.0), camera_rate=bound)
+    fine = np.arange(0.0, 6.0, 5e-4)
+    yaw = np.concatenate([[0.0], np.cumsum(bound * np.cos(np.pi * fine[1:] / 0.8) * 5e-4)])  # to and fro at the bound
+    lags = np.random.default_rng(1).choice([0.0, 0.01, 0.02, 0.03], 600)
+    start = zyx_matrix(0.0, 0.0, 0.0)
+    outs = []
+    for k in range(600):
+        t = k * DT
+        s = max(t - lags[k], 0.0)
+        g.submit(zyx_matrix(np.interp(s, fine, yaw), 0.3, 0.0), t, s, (0.0, 0.0, bound * math.cos(math.pi * s / 0.8)))
+        outs.append(g.update(t, DT, 0.0, start).copy())
+    rate = flown(outs)[0]
+    ideal = [zyx_matrix(np.interp(k * DT, fine, yaw), 0.3, 0.0) for k in range(600)]
+    lag = np.degrees([geodesic_angle(a, b) for a, b in zip(outs, ideal)])
+    print(f"flown rate max {rate[5:].max():.3f} deg/s, limited on {g.limited} of 600 updates, "
+          f"at most {lag[5:].max():.3f} deg from the references carried to now")
+    assert rate[5:].max() <= 20.0 and g.limited > 0 and g.rejoins == 0
+    assert lag[5:].max() < 0.2  # cut by a step, never left behind
+    with pytest.raises(ValueError, match="camera rate >= the rejoin rate"):
+        GimbalReference(max_rate=math.radians(15.0), camera_rate=math.radians(10.0))

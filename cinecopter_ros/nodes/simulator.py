@@ -120,7 +120,7 @@ class SimulatorNode(Node):
                                        wind=WindModel(wind, gusts if gusts > 0 else None, seed, turbulence=dryden),
                                        zoom_range=(profile.zoom_min, profile.zoom_max), sensing=spec,
                                        mismatch=Mismatch(*mismatch), seed=seed, dropouts=dropouts, period=self.period,
-                                       camera=camera, zoom=zoom)
+                                       camera=camera, zoom=zoom, camera_rate=profile.camera_rate)
         depth = int(self.declare_parameter("lockstep_depth", 1).value)
         self.lockstep = Lockstep(window, max_wait, self.period, depth)
         self.pacing = Pacing(self.rtf, self.idle_rtf, self.period, self.lockstep)

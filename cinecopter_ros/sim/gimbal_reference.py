@@ -15,6 +15,12 @@ The autopilot's side of the camera link, the counterpart of `failsafe.HeadingSel
   controller's output, meanwhile, went on in trajectory time (a stalled controller catches up on its setpoints'
   clock): a 1.5 s stall of the camera controller flew a 133 deg/s jump of the filmed camera before this rule.
 The first reference of all is followed at once: the camera controller starts from the camera that films.
+
+Whatever the state, what the gimbal holds never turns faster than ``camera_rate``, the profile's camera bound
+(eta_dot_max, §5.4.3). The controller's output keeps to it, but carrying each reference forward at its own rate
+from its stamp is exact only while that rate is constant: a reference that accelerates and comes 0-30 ms late, one
+period later than the one before, steps by the change of its rate times the change of lateness (20.3-20.6 deg/s
+filmed behind references at exactly 20 deg/s, a subject lost and found again in a loaded lockstep graph).
 """
 from __future__ import annotations
 
@@ -37,11 +43,15 @@ class GimbalReference:
     LEAP = 1.5
 
     def __init__(self, hold: float = 0.1, timeout: float = 0.5, max_rate: float = math.radians(18.0),
-                 max_acceleration: float = math.radians(60.0)):
-        if not (0 <= hold <= timeout) or not max_rate > 0 or not max_acceleration > 0:
-            raise ValueError(f"gimbal reference: need 0 <= hold <= timeout and positive rate and acceleration, got "
-                             f"hold {hold}, timeout {timeout}, rate {max_rate}, acceleration {max_acceleration}")
+                 max_acceleration: float = math.radians(60.0), camera_rate: float = math.inf):
+        if (not (0 <= hold <= timeout) or not max_rate > 0 or not max_acceleration > 0
+                or not camera_rate >= max_rate):
+            raise ValueError(f"gimbal reference: need 0 <= hold <= timeout, positive rate and acceleration and a "
+                             f"camera rate >= the rejoin rate, got hold {hold}, timeout {timeout}, rate {max_rate}, "
+                             f"acceleration {max_acceleration}, camera rate {camera_rate}")
         self.hold, self.timeout = float(hold), float(timeout)
+        self.camera_rate = float(camera_rate)
+        self.limited = 0  # updates whose step was cut to the camera rate
         self.max_rate, self.max_acc = float(max_rate), float(max_acceleration)
         self._ref = None  # 3x3, the newest reference
         self._rate = None  # (angular velocity in the world rad/s, stamp s) of the newest reference, when given
@@ -100,7 +110,13 @@ class GimbalReference:
         if self.rejoining:
             ref = self._rejoin_step(ref, dt)
         if self.output is not None and dt > 0:
-            self.output_rate = geodesic_angle(self.output, ref) / dt
+            step = geodesic_angle(self.output, ref)
+            reach = self.camera_rate * dt * (1.0 - 1e-9)
+            if step > reach:
+                d = Rotation.from_matrix(self.output.T @ ref).as_rotvec()
+                ref, step = self.output @ Rotation.from_rotvec(d * (reach / step)).as_matrix(), reach
+                self.limited += 1
+            self.output_rate = step / dt
         self.output = ref
         return ref
 

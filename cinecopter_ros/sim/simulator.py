@@ -95,6 +95,7 @@ class Simulator:
             by the gimbal from the first instant; zoom: the start magnification.
         wind: a WindModel (default: no wind).
         zoom_range: (zoom_min, zoom_max) of the profile.
+        camera_rate: the profile's camera rate bound (rad/s), which what the gimbal holds never exceeds.
         autopilot_config: dict overriding `params.extra['autopilot']`.
         autopilot_params: the autopilot's nominal model if it should differ from the true one (robustness tests);
             otherwise `mismatch` makes it from the true one.
@@ -114,7 +115,7 @@ class Simulator:
                  zoom_range=(1.0, 3.0), autopilot_config: dict | None = None, physics_rate_hz: float = 200.0,
                  autopilot_params: QuadrotorParams | None = None, sensing: SensorSpec | None = None,
                  mismatch: Mismatch | None = None, seed: int = 0, dropouts=(), period: float = 0.01,
-                 camera=(0.0, 0.0), zoom: float = 1.0):
+                 camera=(0.0, 0.0), zoom: float = 1.0, camera_rate: float = math.inf):
         self.params = params
         self.model = Quadrotor(params, min_rate_hz=physics_rate_hz)
         self.x = hover_state_at(home, yaw, params)
@@ -138,7 +139,7 @@ class Simulator:
         self.camera_offset = np.asarray((params.extra.get("camera", {}) or {}).get("offset", [0.0, 0.0, 0.0]), float)
         hs = self.autopilot.heading  # the camera link fails over when the heading's does
         self.camera_reference = GimbalReference(self.MAX_REFERENCE_HOLD, hs.camera_timeout, self.CAMERA_REJOIN_RATE,
-                                                hs.max_acc)
+                                                hs.max_acc, camera_rate)
         self._zoom_ref = self.zoom.value
         # until the first camera reference the camera keeps the start pitch and roll and follows the heading
         self.camera_start = tuple(float(a) for a in camera)
