@@ -39,6 +39,22 @@ def test_a_silent_topic_is_dropped_after_max_wait_and_rejoins_with_its_next_mess
     assert sorted(ls.live(1.02)) == ["a", "b"]
 
 
+def test_release_ends_the_wait_under_way_and_every_later_one():
+    """At shutdown (`fly` stops the other nodes first) the simulator's loop waited up to max_wait for references
+    that would never come: 0.5-0.9 s of every flight's teardown. release() ends that wait, and no later one blocks."""
+    ls = Lockstep(window=0.5, max_wait=30.0, period=0.01)
+    ls.delivered("a", 0.99)
+    done = []
+    waiter = threading.Thread(target=lambda: done.append(ls.wait(1.01)))
+    waiter.start()
+    time.sleep(0.05)
+    assert not done  # "a" has not delivered 1.00: blocked
+    ls.release()
+    waiter.join(5.0)
+    assert done == [[]]  # released, not dropped after 30 s
+    assert ls.wait(1.02) == [] and ls.live(1.02) == ["a"]
+
+
 def test_depth_two_lets_one_more_period_be_in_flight():
     ls = Lockstep(window=0.5, max_wait=0.2, period=0.01, depth=2)
     ls.delivered("a", 0.99)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from cinecopter_ros.cli.graph import (COMPOSED_NODES, CONTAINER, CONTAINER_SPEC, NodeSpec, add_composed_argument,
                                       add_foxglove_arguments, foxglove_node, load_graph, node_pid, start_nodes,
-                                      stop_node)
+                                      stop_node, stop_nodes)
 from cinecopter_ros.cli.inputs import parse_vector, read_plan_file
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV, apply_scheduling
 from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
@@ -252,8 +252,10 @@ def run(args) -> int:
         outcome.node_cpu_s = {name: _cpu_seconds(pid) for name, pid in
                               _by_process({spec.name: node_pid(run_dir, spec) for spec, _ in nodes}).items()}
         # the recorder last (it finalizes the bag when it stops), the simulator just before it: the bag also holds
-        # what the autopilot did after a node died (its failsafe), and the teardown of the other nodes
-        for spec, _ in reversed(nodes):
+        # what the autopilot did after a node died (its failsafe), and the teardown of the other nodes (together)
+        last = [spec for spec, _ in nodes if spec.name in ("simulator", RECORDER.name)][::-1]
+        stop_nodes(run_dir, [spec for spec, _ in reversed(nodes) if spec not in last], timeout=15.0)
+        for spec in last:
             stop_node(run_dir, spec, timeout=15.0)
         stop_node(run_dir, CONTAINER_SPEC)  # its PID file (the process went with its first node)
     outcome.wall_time_s = time.monotonic() - started_at

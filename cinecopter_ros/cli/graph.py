@@ -174,25 +174,39 @@ def _alive(pid: int) -> bool:
 
 def stop_node(rundir: Path, spec: NodeSpec, timeout: float = 10.0) -> bool:
     """SIGTERM the node (its whole process group), SIGKILL after ``timeout``; True if it was running."""
-    pid = node_pid(rundir, spec)
-    (rundir / f"{spec.name}.pid").unlink(missing_ok=True)
-    if pid is None:
-        return False
+    return stop_nodes(rundir, [spec], timeout)[spec.name]
+
+
+def stop_nodes(rundir: Path, specs, timeout: float = 10.0) -> dict[str, bool]:
+    """Stop several nodes at once: SIGTERM to every one, then wait for them all (SIGKILL to those still alive after
+    ``timeout``). A node's shutdown (rclpy, its DDS participant) takes about 0.15 s; one after another, the five
+    nodes `fly` stops before the simulator and the recorder took 0.75 s. Name -> whether it was running."""
+    pids = {}
+    for spec in specs:
+        pid = node_pid(rundir, spec)
+        (rundir / f"{spec.name}.pid").unlink(missing_ok=True)
+        pids[spec.name] = pid
+    alive = {pid for pid in pids.values() if pid is not None}
     for sig, wait in ((signal.SIGTERM, timeout), (signal.SIGKILL, 5.0)):
-        try:
-            os.killpg(pid, sig)
-        except ProcessLookupError:
-            return True
-        deadline = time.monotonic() + wait
-        while time.monotonic() < deadline:
+        for pid in list(alive):
             try:
-                os.waitpid(pid, os.WNOHANG)
-            except ChildProcessError:
-                pass
-            if not _alive(pid):
-                return True
-            time.sleep(0.05)
-    return True
+                os.killpg(pid, sig)
+            except ProcessLookupError:
+                alive.discard(pid)
+        deadline = time.monotonic() + wait
+        while alive and time.monotonic() < deadline:
+            for pid in list(alive):
+                try:
+                    os.waitpid(pid, os.WNOHANG)
+                except ChildProcessError:
+                    pass
+                if not _alive(pid):
+                    alive.discard(pid)
+            if alive:
+                time.sleep(0.02)
+        if not alive:
+            break
+    return {name: pid is not None for name, pid in pids.items()}
 
 
 def up(specs: list[NodeSpec], rundir: Path, extra_ros_args: dict[str, list[str]] | None = None,
@@ -207,7 +221,8 @@ def up(specs: list[NodeSpec], rundir: Path, extra_ros_args: dict[str, list[str]]
 def down(specs: list[NodeSpec], rundir: Path) -> dict[str, bool]:
     # composed nodes share a process: the first one stopped stops the others, which were running all the same
     running = {spec.name: node_pid(rundir, spec) is not None for spec in specs}
-    return {spec.name: stop_node(rundir, spec) or running[spec.name] for spec in reversed(specs)}
+    stopped = stop_nodes(rundir, list(reversed(specs)))
+    return {spec.name: stopped[spec.name] or running[spec.name] for spec in reversed(specs)}
 
 
 def status(specs: list[NodeSpec], rundir: Path) -> dict[str, int | None]:

@@ -296,6 +296,7 @@ class SimulatorNode(Node):
 
     def close(self) -> None:
         self.running = False
+        self.lockstep.release()
         self.thread.join(timeout=2.0)
 
 

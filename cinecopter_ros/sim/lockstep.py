@@ -24,6 +24,7 @@ class Lockstep:
         self.last_wall: dict[str, float] = {}  # topic -> when it delivered last (monotonic wall s)
         self.dropped: set[str] = set()
         self.waiting_at: float | None = None  # the `now` a wait is blocked on
+        self.released = False  # set by release(): no wait blocks any more (the node is shutting down)
 
     def delivered(self, topic: str, stamp: float) -> None:
         with self.cond:
@@ -37,6 +38,13 @@ class Lockstep:
     def _waiting_for(self, now: float) -> list[str]:
         return [topic for topic, stamp in self.last_stamp.items()
                 if topic not in self.dropped and now - self.window <= stamp < now - self.depth * self.period - 1e-9]
+
+    def release(self) -> None:
+        """End the wait under way and every later one at once: at shutdown, the other nodes stopped first, the loop
+        waited up to ``max_wait`` for references that would never come (0.5-0.9 s of every `fly`'s teardown)."""
+        with self.cond:
+            self.released = True
+            self.cond.notify_all()
 
     def live(self, now: float) -> list[str]:
         """Topics that published during the last ``window`` of simulation time and were not dropped."""
@@ -57,7 +65,7 @@ class Lockstep:
                 self.waiting_at = now
                 while True:
                     missing = self._waiting_for(now)
-                    if not missing:
+                    if not missing or self.released:
                         return dropped
                     wall = time.monotonic()
                     silent = [t for t in missing if wall - self.last_wall[t] >= self.max_wait]
