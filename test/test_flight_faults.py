@@ -133,6 +133,36 @@ def test_executor_dies_mid_mission_hover_failsafe(flight, ros_client):
     assert flight["simulator"].alive()
 
 
+def test_a_mission_the_autopilot_stops_following_is_abandoned_where_the_drone_hovers(flight, ros_client):
+    """The executor frozen 4 s (SIGSTOP) mid-flight in lockstep: the simulator drops it after 1 s of wall time and
+    flies on, the autopilot hovers on its failsafe, and the executor's references resume seconds further along the
+    trajectory, past the hover point: refused as a jump, for good (the failsafe latches; frozen 2 s, the references
+    resumed behind the hover point and passed within its 0.5 m, and the flight went on). The executor used to stream the rest of the
+    mission nobody followed and report success (only `fly` watched the autopilot; `mission start --wait` did not).
+    It now abandons the mission with the autopilot's reason, holding where the drone hovers, and flies the next."""
+    import os
+    import signal
+
+    mission = Mission(ros_client)
+    assert mission.spin_until_trajectory_time(3.0) >= 3.0
+    pid = flight["mission_executor"].proc.pid
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        ros_client.spin_for(4.0)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    result = mission.result(timeout=120)
+    assert result is not None and not result.result.success, result
+    message = result.result.message
+    assert "abandoned" in message and "autopilot hovers on its failsafe" in message and "jump" in message, message
+    # held where the drone hovers: the autopilot takes the executor's references again
+    assert wait_until(lambda: any(d.get("failsafe") == "false" for d in diagnostics(ros_client, 1.0)), timeout=30)
+    second = Mission(ros_client)
+    result = second.result()
+    assert result is not None and result.result.success, result
+    assert flight["mission_executor"].output().count(": approach, ") == 1  # flown from where the drone hovered
+
+
 def test_nan_and_jumping_references_hold_the_last_safe_setpoint(start_node, ros_client):
     """The test process streams hover setpoints in lockstep with /clock, then NaN ones, then a 27 m jump."""
     home = [1.0, 2.0, 3.0]

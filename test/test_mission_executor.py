@@ -69,6 +69,34 @@ def test_near_start_flies_at_once_and_reports_progress(trajectory):
     assert ex.next_waypoint(0.0) == 1
 
 
+def test_a_mission_the_autopilot_refuses_is_abandoned_at_rest_where_the_drone_hovers(trajectory):
+    """mission/autopilot_watch.py on the autopilot's own status values (nodes/simulator.py), then the abandonment."""
+    from cinecopter_ros.mission.autopilot_watch import refused_references
+
+    refusing = {"failsafe": "true", "failsafe_since": "12.5000",
+                "last_rejected_reference": "/mission/flat_setpoint: holding_last_safe_setpoint:jump"}
+    assert "hovers on its failsafe since t = 12.50 s" in refused_references(refusing, 13.6, 10.0)
+    assert refused_references(refusing, 13.4, 10.0) is None  # not a second yet: a lapse it may recover from
+    assert refused_references(refusing, 20.0, 13.0) is None  # engaged before this mission began
+    assert refused_references(dict(refusing, failsafe="false"), 20.0, 10.0) is None
+    # hovering while waiting for the first reference (nothing refused) is no reason, nor a stale NaN refusal
+    assert refused_references(dict(refusing, last_rejected_reference=""), 20.0, 10.0) is None
+    assert refused_references(dict(refusing, last_rejected_reference="holding_last_safe_setpoint:non_finite"),
+                              20.0, 10.0) is None
+    assert refused_references(dict(refusing, failsafe_since=""), 20.0, 10.0) is None
+
+    ex = MissionExecutor(FlightInputs.whole("p1", trajectory), LIMITS)
+    ex.start(0.0, trajectory.evaluate(trajectory.pieces[0].t0), 0.0)
+    assert ex.reference(4.0).phase == "flight"
+    hover = np.array([3.0, -1.0, 4.0])
+    ex.abandon("the autopilot hovers on its failsafe", hover, 0.4, 4.5)
+    assert ex.finished and not ex.succeeded and ex.abandoned
+    ref = ex.reference(4.51)
+    np.testing.assert_allclose(ref.position, hover)
+    assert ref.phase == "hold" and not np.any(ref.velocity) and ref.heading == pytest.approx(0.4)
+    assert ref.trajectory_time == pytest.approx(4.5)
+
+
 def test_cancel_brakes_smoothly_to_a_hover(trajectory):
     ex = MissionExecutor(FlightInputs.whole("p1", trajectory), LIMITS)
     w0 = trajectory.evaluate(trajectory.pieces[0].t0)

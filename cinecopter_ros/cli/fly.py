@@ -366,6 +366,8 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
                                if dead(True) else autopilot.stuck()), client=goals)
             if dead():
                 outcome.nodes_died = dead()
+                if not ok and dead(True) and "simulator" not in dead():
+                    _let_the_autopilot_react(node, AUTOPILOT_REACTION_S)
             outcome.mission_wall_s = time.monotonic() - flying_since
             cpu_after = {name: _cpu_seconds(pid) for name, pid in pids.items()}
             outcome.node_cpu_flight_s = {name: cpu_after[name] - before for name, before in cpu_before.items()
@@ -382,37 +384,58 @@ def _fly(text: str, nodes, run_dir: Path, outcome: FlightOutcome, say, timeout: 
         return EXIT_OK
 
 
+#: Simulation seconds the graph keeps running after a critical node died mid-flight, before it is stopped: the
+#: autopilot's hover failsafe engages 0.5 s after the last reference, and the bag must hold it (a teardown that
+#: stops the simulator within 0.2 s of wall time at twice real time recorded no failsafe at all).
+AUTOPILOT_REACTION_S = 1.0
+
+
+def _let_the_autopilot_react(node, seconds: float, wall_limit: float = 5.0) -> None:
+    """Spin ``node`` until ``seconds`` of simulation time (/clock) have passed, at most ``wall_limit`` s."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from cinecopter_ros.ros.stamps import stamp_seconds
+
+    seen: list[float] = []
+    sub = node.create_subscription(Clock, "/clock", lambda m: seen.append(stamp_seconds(m.clock)),
+                                   QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    deadline = time.monotonic() + wall_limit
+    while time.monotonic() < deadline and not (seen and seen[-1] - seen[0] >= seconds):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_subscription(sub)
+
+
 class _AutopilotWatch:
-    """The autopilot's /diagnostics during the mission. Its hover failsafe latches: once it hovers because the
-    references came late, it refuses a stream that resumes elsewhere (a jump), so the executor may fly the rest of
-    the mission on references nobody follows and report success. Found by the chaos flights (an executor starved
-    of CPU while a node restarted, paced simulation): such a mission is abandoned with the autopilot's reason."""
+    """The autopilot's /diagnostics during the mission, as the ground station sees them. The mission executor
+    abandons a mission whose references the autopilot refuses (mission/autopilot_watch.py) after
+    ``REFUSED_FOR``; `fly` gives up waiting for its result after three times that, should the executor itself be
+    unable to (frozen, starved of CPU)."""
 
     def __init__(self, node):
         from diagnostic_msgs.msg import DiagnosticArray
 
         from cinecopter_ros.ros.qos import STREAM
 
-        self.failsafe_checks = 0
         self.last = None
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on, STREAM)
 
     def _on(self, msg) -> None:
+        from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS
+        from cinecopter_ros.ros.stamps import stamp_seconds
+
         for status in msg.status:
-            if status.name == "simulator/autopilot":
-                self.last = status
+            if status.name == AUTOPILOT_STATUS:
+                self.last = ({kv.key: kv.value for kv in status.values}, stamp_seconds(msg.header.stamp))
 
     def stuck(self) -> str | None:
-        """A reason when the autopilot has hovered on its failsafe at two checks in a row (about a second) after
-        refusing a reference as a jump (a hover while waiting for the first reference is no reason)."""
-        values = {kv.key: kv.value for kv in self.last.values} if self.last is not None else {}
-        refused = values.get("last_rejected_reference", "")
-        stuck = values.get("failsafe") == "true" and "jump" in refused
-        self.failsafe_checks = self.failsafe_checks + 1 if stuck else 0
-        if self.failsafe_checks < 2:
+        from cinecopter_ros.mission.autopilot_watch import REFUSED_FOR, refused_references
+
+        if self.last is None:
             return None
-        return (f"the autopilot hovers on its failsafe ({self.last.message}; last refused: {refused}): "
-                "the mission's references are not flown")
+        values, now = self.last
+        return refused_references(values, now, float("-inf"), 3.0 * REFUSED_FOR)
 
 
 def _print_summary(outcome: FlightOutcome) -> None:

@@ -100,6 +100,7 @@ class MissionExecutor:
         self.provisional_tails = 0
         self.on_tail = False
         self.stopped_short = False
+        self.abandoned = ""  # why the mission was abandoned (mission/autopilot_watch.py), "" if it was not
         self.last_progress = 0.0
         self.last_reference_at = -np.inf  # graph time of the last call of reference()
 
@@ -110,7 +111,16 @@ class MissionExecutor:
 
     @property
     def succeeded(self) -> bool:
-        return self.finished and not self.cancelled and not self.stopped_short
+        return self.finished and not self.cancelled and not self.stopped_short and not self.abandoned
+
+    def abandon(self, reason: str, drone_position, drone_heading: float, now: float) -> None:
+        """End the mission where the drone is (the autopilot follows none of its references): held at rest at
+        ``drone_position``, from where the autopilot's failsafe takes a stream again."""
+        zero = np.zeros(3)
+        ttime = self.trajectory_time(now) if self.phase == "flight" else self.hold_time()
+        self.hold_reference = FlatReference(np.asarray(drone_position, float), zero, zero, zero, zero,
+                                            float(drone_heading), 0.0, float(ttime or 0.0), "hold")
+        self.phase, self.abandoned = "hold", str(reason)
 
     def start(self, now: float, drone_position, drone_heading: float = 0.0, preroll: float = 0.0,
               wait_for_camera: bool = False) -> None:

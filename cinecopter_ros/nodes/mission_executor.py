@@ -5,7 +5,9 @@ publications and planner states by plan id, the goal rules) and one
 :class:`cinecopter_ros.mission.executor.MissionExecutor` per goal (phases, streaming updates, live-amendment
 splices, provisional tails). Killing the planner mid-mission leaves the latched trajectory flown: its committed part,
 then its provisional tail to rest. Cancel brakes to hover on a smooth stop trajectory. Outside a mission it keeps
-streaming the last hold reference, so the drone stays where the mission left it.
+streaming the last hold reference, so the drone stays where the mission left it. A mission whose references the
+autopilot refuses (its failsafe hovering, /diagnostics) is abandoned where the drone hovers, with the autopilot's
+reason (mission/autopilot_watch.py).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import time
 import traceback
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Transform, Twist
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -32,6 +35,7 @@ from cinecopter_msgs.action import ExecuteMission
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, FlightPlan, PlanningStatus
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.flightplan.prepared import Limits
+from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS, refused_references
 from cinecopter_ros.mission.executor import FlatReference, MissionExecutor
 from cinecopter_ros.mission.heading import plan_heading
 from cinecopter_ros.mission.latch import FlightLatch
@@ -154,6 +158,8 @@ class MissionExecutorNode(Node):
                               clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         self.odom_sub = None
         self._watch_odometry(True)
+        self.abandoning = ""  # the autopilot's reason while a mission waits for the odometry to be abandoned at
+        self.action_node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, STREAM)
         self.action_executor = SingleThreadedExecutor(context=self.context)
         self.action_executor.add_node(self.action_node)
         self.action_thread = threading.Thread(target=self._spin_action, name="action", daemon=True)
@@ -262,6 +268,27 @@ class MissionExecutorNode(Node):
         with self.lock:
             self.drone_position = np.array([p.x, p.y, p.z])
             self.drone_heading = yaw_from_xyzw(q.x, q.y, q.z, q.w)
+            if self.abandoning and self.mission is not None and not self.mission.finished:
+                self.mission.abandon(self.abandoning, self.drone_position, self.drone_heading, self.now())
+                self.abandoning = ""
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The autopilot's status (the action node's thread): a mission whose references it refuses is abandoned
+        where the drone hovers (mission/autopilot_watch.py), once the odometry tells where that is."""
+        for status in msg.status:
+            if status.name != AUTOPILOT_STATUS:
+                continue
+            with self.lock:
+                mission = self.mission
+                if mission is None or mission.finished or self.abandoning:
+                    return
+                reason = refused_references({kv.key: kv.value for kv in status.values},
+                                            stamp_seconds(msg.header.stamp), self.mission_begin)
+                if reason:
+                    self.abandoning = reason
+            if reason:
+                self.get_logger().error(f"mission {mission.plan_id}: {reason}: abandoned where the drone hovers")
+                self._watch_odometry(True)
 
     def on_camera_reference(self, msg) -> None:
         """The camera controller answers the mission (its first reference stamped since the goal: its turn starts)
@@ -415,12 +442,15 @@ class MissionExecutorNode(Node):
         finally:
             self._watch_odometry(True)
         with self.lock:
-            self.mission, self.goal_handle = None, None
+            self.mission, self.goal_handle, self.abandoning = None, None, ""
         result.plan_id, result.provisional_tails = mission.plan_id, mission.provisional_tails
         flown = mission.update.end - mission.t0
         if mission.cancelled:
             goal_handle.canceled()
             result.message = f"mission {mission.plan_id} cancelled: braked to hover"
+        elif mission.abandoned:
+            goal_handle.abort()
+            result.message = f"mission {mission.plan_id} abandoned: {mission.abandoned}"
         elif mission.stopped_short:
             goal_handle.abort()
             result.message = (f"mission {mission.plan_id} stopped short: the planner fell behind, the drone stopped at "
