@@ -38,7 +38,7 @@ def test_live_view_streams_the_replayed_flight(tmp_path, ros_domain):
                             stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(3.0)  # the viewer's subscriptions exist; the player waits for them too
-        # twice as fast as it was flown (the viewer keeps up: every message of the bag arrived in 4 of 4 runs, two
+        # twice as fast as it was flown (the viewer keeps up: every message of the bag arrived in 4 of 4 runs, one
         # of them beside two CPU burners); 10 s off the suite
         play = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "bag", "play", str(played), "--rate",
                                "2", "--wait-for-subscribers", "10"], cwd=ROOT, env=env, capture_output=True,
