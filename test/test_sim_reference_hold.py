@@ -298,3 +298,14 @@ def test_bad_subject_poses_flight_references_at_the_bound_that_come_late_in_turn
     assert lag[5:].max() < 0.2  # cut by a step, never left behind
     with pytest.raises(ValueError, match="camera rate >= the rejoin rate"):
         GimbalReference(max_rate=math.radians(15.0), camera_rate=math.radians(10.0))
+
+
+def test_a_profile_whose_camera_is_slower_than_the_rejoin_rate_still_flies():
+    """A drone profile with a camera bound of 10 deg/s (below the autopilot's 15 deg/s rejoin rate): the simulator
+    starts, and its gimbal rejoins at the camera's own bound."""
+    profile = load_profile("bebop2")
+    sim = Simulator.from_dict(profile.physical, camera_rate=math.radians(10.0))
+    link = sim.camera_reference
+    assert link.max_rate == pytest.approx(math.radians(10.0)) and link.camera_rate == pytest.approx(math.radians(10.0))
+    full = Simulator.from_dict(profile.physical, camera_rate=profile.camera_rate)
+    assert full.camera_reference.max_rate == pytest.approx(math.radians(15.0))

@@ -138,8 +138,9 @@ class Simulator:
         self.zoom = Zoom(zoom_range[0], zoom_range[1], float(zs.get("rate_max", 1.0)), initial=zoom)
         self.camera_offset = np.asarray((params.extra.get("camera", {}) or {}).get("offset", [0.0, 0.0, 0.0]), float)
         hs = self.autopilot.heading  # the camera link fails over when the heading's does
-        self.camera_reference = GimbalReference(self.MAX_REFERENCE_HOLD, hs.camera_timeout, self.CAMERA_REJOIN_RATE,
-                                                hs.max_acc, camera_rate)
+        # a profile whose camera is slower than the rejoin rate rejoins at its own bound
+        self.camera_reference = GimbalReference(self.MAX_REFERENCE_HOLD, hs.camera_timeout,
+                                                min(self.CAMERA_REJOIN_RATE, camera_rate), hs.max_acc, camera_rate)
         self._zoom_ref = self.zoom.value
         # until the first camera reference the camera keeps the start pitch and roll and follows the heading
         self.camera_start = tuple(float(a) for a in camera)
