@@ -71,7 +71,7 @@ def test_near_start_flies_at_once_and_reports_progress(trajectory):
 
 def test_a_mission_the_autopilot_refuses_is_abandoned_at_rest_where_the_drone_hovers(trajectory):
     """mission/autopilot_watch.py on the autopilot's own status values (nodes/simulator.py), then the abandonment."""
-    from cinecopter_ros.mission.autopilot_watch import refused_references
+    from cinecopter_ros.mission.autopilot_watch import last_flown, refused_references
 
     refusing = {"failsafe": "true", "failsafe_since": "12.5000",
                 "last_rejected_reference": "/mission/flat_setpoint: holding_last_safe_setpoint:jump"}
@@ -89,12 +89,14 @@ def test_a_mission_the_autopilot_refuses_is_abandoned_at_rest_where_the_drone_ho
     ex.start(0.0, trajectory.evaluate(trajectory.pieces[0].t0), 0.0)
     assert ex.reference(4.0).phase == "flight"
     hover = np.array([3.0, -1.0, 4.0])
-    ex.abandon("the autopilot hovers on its failsafe", hover, 0.4, 4.5)
+    # the references went on to 4.0 s; the autopilot flew them until 3.2 s: the hold is where the drone is
+    ex.abandon("the autopilot hovers on its failsafe", hover, 0.4, 3.2)
     assert ex.finished and not ex.succeeded and ex.abandoned
     ref = ex.reference(4.51)
     np.testing.assert_allclose(ref.position, hover)
     assert ref.phase == "hold" and not np.any(ref.velocity) and ref.heading == pytest.approx(0.4)
-    assert ref.trajectory_time == pytest.approx(4.5)
+    assert ref.trajectory_time == pytest.approx(3.2)
+    assert last_flown({"last_setpoint_stamp": "3.2000"}, 9.0) == 3.2 and last_flown({}, 9.0) == 9.0
 
 
 def test_cancel_brakes_smoothly_to_a_hover(trajectory):

@@ -30,3 +30,11 @@ def refused_references(values: dict, now: float, mission_begin: float, hold: flo
         return None
     return (f"the autopilot hovers on its failsafe since t = {since:.2f} s (last refused: {refused}): the mission's "
             "references are not flown")
+
+
+def last_flown(values: dict, default: float) -> float:
+    """Graph time (s) of the newest setpoint the autopilot took (its ``last_setpoint_stamp``), else ``default``."""
+    try:
+        return float(values.get("last_setpoint_stamp", ""))
+    except ValueError:
+        return default

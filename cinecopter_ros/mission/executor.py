@@ -113,13 +113,18 @@ class MissionExecutor:
     def succeeded(self) -> bool:
         return self.finished and not self.cancelled and not self.stopped_short and not self.abandoned
 
-    def abandon(self, reason: str, drone_position, drone_heading: float, now: float) -> None:
+    def abandon(self, reason: str, drone_position, drone_heading: float, flown_until: float) -> None:
         """End the mission where the drone is (the autopilot follows none of its references): held at rest at
-        ``drone_position``, from where the autopilot's failsafe takes a stream again."""
+        ``drone_position``, from where the autopilot's failsafe takes a stream again. The hold's trajectory time is
+        the one of the last reference the autopilot flew, graph time ``flown_until``: where on the plan the drone
+        is, not where the references had gone (a chaos flight's check judged the hover 6 m outside a later leg)."""
         zero = np.zeros(3)
-        ttime = self.trajectory_time(now) if self.phase == "flight" else self.hold_time()
+        if self.flight_start is not None:
+            ttime = float(np.clip(flown_until - self.flight_start, 0.0, self.update.end - self.t0))
+        else:
+            ttime = 0.0  # before the flight (approach, pre-roll): at the start
         self.hold_reference = FlatReference(np.asarray(drone_position, float), zero, zero, zero, zero,
-                                            float(drone_heading), 0.0, float(ttime or 0.0), "hold")
+                                            float(drone_heading), 0.0, ttime, "hold")
         self.phase, self.abandoned = "hold", str(reason)
 
     def start(self, now: float, drone_position, drone_heading: float = 0.0, preroll: float = 0.0,

@@ -35,7 +35,7 @@ from cinecopter_msgs.action import ExecuteMission
 from cinecopter_msgs.msg import CameraReference, FlatSetpoint, FlightPlan, PlanningStatus
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.flightplan.prepared import Limits
-from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS, refused_references
+from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS, last_flown, refused_references
 from cinecopter_ros.mission.executor import FlatReference, MissionExecutor
 from cinecopter_ros.mission.heading import plan_heading
 from cinecopter_ros.mission.latch import FlightLatch
@@ -158,7 +158,7 @@ class MissionExecutorNode(Node):
                               clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         self.odom_sub = None
         self._watch_odometry(True)
-        self.abandoning = ""  # the autopilot's reason while a mission waits for the odometry to be abandoned at
+        self.abandoning = None  # (reason, graph time flown until): a mission to abandon at the next odometry
         self.action_node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, STREAM)
         self.action_executor = SingleThreadedExecutor(context=self.context)
         self.action_executor.add_node(self.action_node)
@@ -269,8 +269,9 @@ class MissionExecutorNode(Node):
             self.drone_position = np.array([p.x, p.y, p.z])
             self.drone_heading = yaw_from_xyzw(q.x, q.y, q.z, q.w)
             if self.abandoning and self.mission is not None and not self.mission.finished:
-                self.mission.abandon(self.abandoning, self.drone_position, self.drone_heading, self.now())
-                self.abandoning = ""
+                reason, flown_until = self.abandoning
+                self.mission.abandon(reason, self.drone_position, self.drone_heading, flown_until)
+                self.abandoning = None
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         """The autopilot's status (the action node's thread): a mission whose references it refuses is abandoned
@@ -282,10 +283,11 @@ class MissionExecutorNode(Node):
                 mission = self.mission
                 if mission is None or mission.finished or self.abandoning:
                     return
-                reason = refused_references({kv.key: kv.value for kv in status.values},
-                                            stamp_seconds(msg.header.stamp), self.mission_begin)
+                values = {kv.key: kv.value for kv in status.values}
+                now = stamp_seconds(msg.header.stamp)
+                reason = refused_references(values, now, self.mission_begin)
                 if reason:
-                    self.abandoning = reason
+                    self.abandoning = (reason, last_flown(values, now))
             if reason:
                 self.get_logger().error(f"mission {mission.plan_id}: {reason}: abandoned where the drone hovers")
                 self._watch_odometry(True)
@@ -442,7 +444,7 @@ class MissionExecutorNode(Node):
         finally:
             self._watch_odometry(True)
         with self.lock:
-            self.mission, self.goal_handle, self.abandoning = None, None, ""
+            self.mission, self.goal_handle, self.abandoning = None, None, None
         result.plan_id, result.provisional_tails = mission.plan_id, mission.provisional_tails
         flown = mission.update.end - mission.t0
         if mission.cancelled:
