@@ -20,6 +20,7 @@ from cinecopter_ros.cli.graph import (COMPOSED_NODES, CONTAINER, CONTAINER_SPEC,
                                       add_foxglove_arguments, foxglove_node, load_graph, node_pid, start_nodes,
                                       stop_node, stop_nodes)
 from cinecopter_ros.cli.inputs import parse_vector, read_plan_file
+from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS, REFUSED_FOR, refused_references
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV, apply_scheduling
 from cinecopter_ros.cli.exits import (EXIT_INFEASIBLE, EXIT_INVALID, EXIT_MISSION, EXIT_OK, EXIT_UNREACHABLE,
                                       EXIT_USAGE, fail, report_problems)
@@ -422,20 +423,18 @@ class _AutopilotWatch:
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on, STREAM)
 
     def _on(self, msg) -> None:
-        from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS
-        from cinecopter_ros.ros.stamps import stamp_seconds
-
         for status in msg.status:
             if status.name == AUTOPILOT_STATUS:
-                self.last = ({kv.key: kv.value for kv in status.values}, stamp_seconds(msg.header.stamp))
+                self.last = (status, msg.header.stamp)  # parsed only when checked (about once a second)
 
     def stuck(self) -> str | None:
-        from cinecopter_ros.mission.autopilot_watch import REFUSED_FOR, refused_references
+        from cinecopter_ros.ros.stamps import stamp_seconds
 
         if self.last is None:
             return None
-        values, now = self.last
-        return refused_references(values, now, float("-inf"), 3.0 * REFUSED_FOR)
+        status, stamp = self.last
+        return refused_references({kv.key: kv.value for kv in status.values}, stamp_seconds(stamp), float("-inf"),
+                                  3.0 * REFUSED_FOR)
 
 
 def _print_summary(outcome: FlightOutcome) -> None:

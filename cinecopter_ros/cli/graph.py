@@ -219,10 +219,8 @@ def up(specs: list[NodeSpec], rundir: Path, extra_ros_args: dict[str, list[str]]
 
 
 def down(specs: list[NodeSpec], rundir: Path) -> dict[str, bool]:
-    # composed nodes share a process: the first one stopped stops the others, which were running all the same
-    running = {spec.name: node_pid(rundir, spec) is not None for spec in specs}
-    stopped = stop_nodes(rundir, list(reversed(specs)))
-    return {spec.name: stopped[spec.name] or running[spec.name] for spec in reversed(specs)}
+    # every PID is read before any node is signalled: composed nodes, sharing a process, all count as running
+    return stop_nodes(rundir, list(reversed(specs)))
 
 
 def status(specs: list[NodeSpec], rundir: Path) -> dict[str, int | None]:
