@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-"""What the Foxglove bridge costs the graph: `cinecopter fly` (lockstep, real-time factor unbounded) without the
-bridge, with the bridge and no client, and with the bridge and one client subscribed to every channel (the
-`websockets` client of test/foxglove_client.py, reading everything), in this process at normal priority and again on
-SCHED_IDLE (a ground station runs its client on its own computer: there its decoding takes no CPU from the flight,
-here it takes what the flight leaves). Runs are interleaved (one of each per round), so
-the machine's load drifts over all three alike; the ratio of medians is the cost. Not a test: the numbers depend on
-the machine and its load (printed with them).
+"""What the Foxglove live view costs the graph: `cinecopter fly` (lockstep, real-time factor unbounded) without
+`--foxglove`, with it and no client, and with one client subscribed to every channel (the `websockets` client of
+test/foxglove_client.py, reading everything), in this process at normal priority and again on SCHED_IDLE (a ground
+station runs its client on its own computer: there its decoding takes no CPU from the flight, here it takes what the
+flight leaves). A flight's live view is served by its recorder (nodes/recorder_node.py), so the recorder's CPU is
+printed apart. Runs are interleaved (one of each per round), so the machine's load drifts over all modes alike; the
+ratio of medians is the cost. Not a test: the numbers depend on the machine and its load (printed with them).
 """
 from __future__ import annotations
 
@@ -83,7 +83,11 @@ def fly(plan: str, mode: str, real_time_factor: float = 0.0) -> dict:
             if mode in ("client", "client_idle"):
                 sub = Subscriber(port, idle=mode == "client_idle")
                 sub.start()
+        cpu0 = time.process_time()
         out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        # this process only waits for the flight meanwhile: its CPU is the client's (its threads and the websockets
+        # library's), what the client itself took from the two cores
+        client_cpu = time.process_time() - cpu0
         if sub is not None:
             sub.stop.set()
             sub.join(5)
@@ -92,6 +96,7 @@ def fly(plan: str, mode: str, real_time_factor: float = 0.0) -> dict:
         d = json.loads(out.stdout)
         d["client_messages"] = sub.messages if sub else 0
         d["client_channels"] = sub.channels if sub else 0
+        d["client_cpu_s"] = client_cpu if sub else 0.0
         return d
 
 
@@ -100,13 +105,14 @@ def late(d: dict) -> int:
     return int(d.get("summary", {}).get("late_periods") or 0)
 
 
-def bridge_cpu(d: dict) -> float:
-    return d["node_cpu_s"].get("foxglove_bridge") or 0.0
+def recorder_cpu(d: dict) -> float:
+    """CPU seconds of the recorder, which serves the live view of a flight (`fly --foxglove`)."""
+    return d["node_cpu_s"].get("recorder") or 0.0
 
 
 def graph_cpu(d: dict) -> float:
     """CPU seconds of the flight's other nodes (start-up included)."""
-    return sum(v for k, v in d["node_cpu_s"].items() if v is not None and k != "foxglove_bridge")
+    return sum(v for k, v in d["node_cpu_s"].items() if v is not None and k != "recorder")
 
 
 def main() -> int:
@@ -129,12 +135,12 @@ def main() -> int:
             runs[m].append(d)
             print(f"round {r + 1} {m:<11} x real {d['real_time_factor']:.2f}  late periods {late(d)}  "
                   f"graph CPU {graph_cpu(d):.1f} s  "
-                  f"bridge CPU {bridge_cpu(d):.1f} s  client: {d['client_channels']} channels, "
-                  f"{d['client_messages']} messages  (load {os.getloadavg()[0]:.1f})", flush=True)
+                  f"recorder CPU {recorder_cpu(d):.1f} s  client: {d['client_channels']} channels, "
+                  f"{d['client_messages']} messages, {d['client_cpu_s']:.2f} CPU s  (load {os.getloadavg()[0]:.1f})", flush=True)
     base = statistics.median(d["real_time_factor"] for d in runs["none"]) if runs["none"] else float("nan")
-    print(f"\n{'mode':<30} {'median x real':>13} {'vs no bridge':>13} {'late periods':>12} {'graph CPU s':>11} "
-          f"{'bridge CPU s':>12}  all")
-    labels = {"none": "no bridge", "idle": "bridge, no client", "client": "bridge + 1 client (all topics)",
+    print(f"\n{'mode':<30} {'median x real':>13} {'vs no view':>13} {'late periods':>12} {'graph CPU s':>11} "
+          f"{'recorder CPU s':>14}  all")
+    labels = {"none": "no live view", "idle": "live view, no client", "client": "live + 1 client (all topics)",
               "client_idle": "same, client on SCHED_IDLE"}
     for m in modes:
         if not runs[m]:
@@ -143,7 +149,7 @@ def main() -> int:
         med = statistics.median(f)
         print(f"{labels[m]:<30} {med:13.2f} {med / base:13.3f} {statistics.median(late(d) for d in runs[m]):12.0f} "
               f"{statistics.median(graph_cpu(d) for d in runs[m]):11.1f} "
-              f"{statistics.median(bridge_cpu(d) for d in runs[m]):12.1f}  [{', '.join(f'{x:.2f}' for x in f)}]")
+              f"{statistics.median(recorder_cpu(d) for d in runs[m]):14.1f}  [{', '.join(f'{x:.2f}' for x in f)}]")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -21,7 +21,7 @@ def test_frame_queue_drops_the_oldest_and_says_which():
     q = FrameQueue(3)
     dropped = [q.put((i,)) for i in range(5)]
     assert dropped == [None, None, None, (0,), (1,)]
-    assert q.take(0.0) == [(2,), (3,), (4,)] and q.take(0.0) == []
+    assert q.take() == [(2,), (3,), (4,)] and q.take() == []
     with pytest.raises(ValueError):
         FrameQueue(0)
 
@@ -69,6 +69,35 @@ def test_every_frame_is_sent_or_counted_and_a_stalled_client_blocks_nothing():
         assert reader.decode(sub, reader.messages[sub][-1][1]).data == "x" * 200
         stalled.ws.socket.close()
         reader.close()
+    finally:
+        live.close()
+
+
+def test_frames_without_a_client_are_not_queued_and_a_latched_one_reaches_a_late_client():
+    """What lets the recorder feed every topic it records: nothing is queued while no client listens, and the
+    last frame of a latched topic reaches a client that subscribes after it was published."""
+    live = FoxgloveLive(port=free_port())
+    try:
+        live.advertise("/chatter", "std_msgs/msg/String")
+        live.advertise("/plan", "std_msgs/msg/String")
+        chatter, plan = live.forwarder("/chatter"), live.forwarder("/plan", latched=True)
+        for i in range(100):
+            chatter(_cdr_string(f"c{i}"), i)
+        plan(_cdr_string("old plan"), 1)
+        plan(_cdr_string("the plan"), 2)
+        assert len(live.queue) == 0 and live.stats()["/chatter"]["forwarded"] == 0
+        client = FoxgloveClient(f"ws://127.0.0.1:{live.port}")
+        assert client.wait_for(lambda: client.channel("/plan") and client.channel("/chatter"), timeout=10)
+        subs = client.subscribe([client.channel(t)["id"] for t in ("/plan", "/chatter")])
+        sub_plan, sub_chatter = (subs[client.channel(t)["id"]] for t in ("/plan", "/chatter"))
+        assert client.wait_for(lambda: client.messages[sub_plan], timeout=10)
+        assert wait(lambda: live.wanted() == {"/plan", "/chatter"})
+        chatter(_cdr_string("after"), 200)
+        assert client.wait_for(lambda: client.messages[sub_chatter], timeout=10)
+        client.pump(0.5)
+        assert [client.decode(sub_plan, m).data for _, m in client.messages[sub_plan]] == ["the plan"]
+        assert [client.decode(sub_chatter, m).data for _, m in client.messages[sub_chatter]] == ["after"]
+        client.close()
     finally:
         live.close()
 

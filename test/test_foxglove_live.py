@@ -219,6 +219,12 @@ def test_port_in_use_is_a_clear_error_and_starts_nothing(tmp_path, ros_domain):
                                "-p", f"port:={port}"], env=env, cwd=ROOT, capture_output=True, text=True,
                               timeout=60)
         assert node.returncode == 2 and "in use" in node.stderr, (node.returncode, node.stderr[-2000:])
+        # and a flight's recorder, which serves the flight's live view: no bag left behind either
+        rec = subprocess.run([sys.executable, "-m", "cinecopter_ros.nodes.recorder_node", "--ros-args",
+                              "-p", f"output:={tmp_path / 'r.mcap'}", "-p", f"foxglove_port:={port}"], env=env,
+                             cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert rec.returncode == 2 and "in use" in rec.stderr, (rec.returncode, rec.stderr[-2000:])
+        assert not (tmp_path / "r.mcap").exists()
 
 
 def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
@@ -270,5 +276,7 @@ def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
     assert stamps == sorted(stamps)                                   # forwarded in order
     assert max(m.trajectory_time for m in setpoints) > 10.0          # example 1's trajectory lasts ~18 s
     assert counts["/drone/odom"] >= 10 and counts["/tf"] >= 10 and counts["/trajectory/path"] >= 1
-    log = (run_dir / "foxglove_bridge.log").read_text()
-    assert "frames forwarded, 0 dropped" in log, log[-2000:]
+    # a flight records: its recorder serves the view from the subscriptions it records with (no bridge node)
+    assert not (run_dir / "foxglove_bridge.log").exists()
+    log = (run_dir / "recorder.log").read_text()
+    assert "Foxglove server stopped:" in log and "frames forwarded, 0 dropped" in log, log[-2000:]

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from cinecopter_ros.cli.graph import (COMPOSED_NODES, CONTAINER, CONTAINER_SPEC, NodeSpec, add_composed_argument,
-                                      add_foxglove_arguments, foxglove_node, load_graph, node_pid, start_nodes,
+                                      add_foxglove_arguments, foxglove_recorder_args, load_graph, node_pid, start_nodes,
                                       stop_node, stop_nodes)
 from cinecopter_ros.cli.inputs import parse_vector, read_plan_file
 from cinecopter_ros.mission.autopilot_watch import AUTOPILOT_STATUS, REFUSED_FOR, refused_references
@@ -232,11 +232,10 @@ def run(args) -> int:
     nodes = _nodes(args, home, drone, wind, run_dir, camera=not args.no_camera, plan=result.plan)
     from cinecopter_ros.viz.foxglove_server import PortInUseError
     try:
-        bridge = foxglove_node(args)  # checked before any node starts
+        live = foxglove_recorder_args(args)  # checked before any node starts
     except PortInUseError as exc:
         return fail(str(exc), EXIT_USAGE)
-    if bridge is not None:
-        nodes.append(bridge)
+    nodes = [(spec, ros_args + live if spec is RECORDER else ros_args) for spec, ros_args in nodes]
     started_at = time.monotonic()
     say = (lambda *_: None) if args.json else (lambda m: print(m, file=sys.stderr, flush=True))
     say(f"graph on ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, logs in {run_dir}")

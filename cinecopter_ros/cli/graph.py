@@ -50,9 +50,20 @@ def add_foxglove_arguments(p) -> None:
                         f"0.0.0.0 opens it to the network)")
 
 
+def foxglove_recorder_args(args) -> list[str]:
+    """The recorder's ROS arguments that make it serve the live view itself for ``--foxglove`` (``fly``, which
+    always records: no separate bridge subscribes to every topic a second time), after checking that the address can
+    be listened on (PortInUseError names the cause); none without ``--foxglove``."""
+    if getattr(args, "foxglove", None) is None:
+        return []
+    from cinecopter_ros.viz.foxglove_server import check_port
+    check_port(args.foxglove_host, args.foxglove)
+    return ["-p", f"foxglove_host:={args.foxglove_host}", "-p", f"foxglove_port:={args.foxglove}"]
+
+
 def foxglove_node(args) -> tuple[NodeSpec, list[str]] | None:
-    """The bridge and its ROS arguments for ``--foxglove``, after checking that its address can be listened on
-    (PortInUseError names the cause), or None without ``--foxglove``."""
+    """The bridge and its ROS arguments for ``--foxglove`` on a graph without a recorder, after checking that its
+    address can be listened on (PortInUseError names the cause), or None without ``--foxglove``."""
     if getattr(args, "foxglove", None) is None:
         return None
     from cinecopter_ros.viz.foxglove_server import check_port

@@ -21,6 +21,7 @@ import sys
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy
 
 from cinecopter_ros.bag.recorder import is_hidden
 from cinecopter_ros.bag.ros_qos import profile_from_rclpy, subscription_qos
@@ -55,7 +56,6 @@ class FoxgloveBridge(Node):
                                  queue_size=int(p["queue_size"]), message_backlog_size=int(p["message_backlog_size"]))
         self._subs: dict[str, object] = {}
         self._skipped: set[tuple[str, str]] = set()
-        self._reported: dict[str, int] = {}
         self._clock = self.get_clock()
         self._clock_forward = None  # set while a client wants /clock
         self._feed_clock = take_over_sim_clock(self)
@@ -129,7 +129,7 @@ class FoxgloveBridge(Node):
             self.get_logger().warning(f"{topic}: not served: {exc}")
             return
         qos = subscription_qos([profile_from_rclpy(i.qos_profile) for i in infos], SUBSCRIPTION_DEPTH)
-        forward = self.live.forwarder(topic)
+        forward = self.live.forwarder(topic, latched=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
         now = self._clock.now
 
         def on_message(data: bytes) -> None:
@@ -151,21 +151,12 @@ class FoxgloveBridge(Node):
         self.live.broadcast_time(self._clock.now().nanoseconds)
 
     def _report_drops(self) -> None:
-        for topic, s in self.live.stats().items():
-            if s["dropped"] != self._reported.get(topic, 0):
-                self._reported[topic] = s["dropped"]
-                self.get_logger().warning(f"{topic}: {s['dropped']} frames dropped so far "
-                                          f"({s['forwarded']} forwarded): the server fell behind the graph")
+        for line in self.live.drop_reports():
+            self.get_logger().warning(line)
 
     def close(self) -> None:
-        totals = self.live.stats()
-        self.live.close()
-        forwarded = sum(s["forwarded"] for s in totals.values())
-        dropped = sum(s["dropped"] for s in totals.values())
         # Python's logging: rclpy's context may already be shut down (SIGTERM) when the node closes
-        logging.getLogger(NODE_NAME).info(f"stopped: {forwarded} frames forwarded, {dropped} dropped, "
-                                          f"{self.live.unknown_subscriptions} subscriptions to unknown channels "
-                                          f"ignored")
+        logging.getLogger(NODE_NAME).info(f"stopped: {self.live.close()}")
 
 
 def main(args: list[str] | None = None) -> int:

@@ -11,8 +11,13 @@ Parameters (``--ros-args -p name:=value`` or ``--params-file``):
   include_hidden (bool), compression (zstd|lz4|none), chunk_size (bytes), flush_interval (s, default 1),
   poll_interval (s of wall time, default 0.1), duration (s, 0 = until signalled), executor (events|single),
   depth (the subscriptions' history depth, default 1000: matching ignores it, a deep history absorbs
-  bursts while Python is busy), overwrite (bool).
-Exit codes: 0 ok, 1 write failure (disk full...), 2 bad parameters.
+  bursts while Python is busy), overwrite (bool),
+  foxglove_port (-1: off; otherwise the live graph is served to Foxglove on that port from the messages recorded,
+  ``viz/foxglove_server.py``), foxglove_host (default 127.0.0.1), foxglove_queue_size, foxglove_backlog_size.
+Why the recorder serves the live view when it runs: it already holds a subscription on every topic, so a client
+costs the graph no second subscriber per topic (each publisher sends every message once more to a separate bridge:
+the largest part of what a client cost the lockstep graph, docs/benchmarks.md).
+Exit codes: 0 ok, 1 write failure (disk full...), 2 bad parameters or the Foxglove port cannot be listened on.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy
 
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.recorder import Recorder, TopicSelector
@@ -37,6 +43,7 @@ from cinecopter_ros.bag.writer import BagWriter
 from cinecopter_ros.ros.cdr import decoder, take_over_sim_clock
 from cinecopter_ros.ros.runner import (make_executor, scheduling_error, settle_garbage_collector,
                                        signal_stopped_context)
+from cinecopter_ros.viz.foxglove_server import DEFAULT_HOST, PortInUseError
 
 NODE_NAME = "bag_recorder"
 
@@ -54,7 +61,13 @@ _PARAMS = {
     "executor": (Parameter.Type.STRING, "events"),
     "depth": (Parameter.Type.INTEGER, RECORDER_DEPTH),
     "overwrite": (Parameter.Type.BOOL, False),
+    "foxglove_port": (Parameter.Type.INTEGER, -1),
+    "foxglove_host": (Parameter.Type.STRING, DEFAULT_HOST),
+    "foxglove_queue_size": (Parameter.Type.INTEGER, 2000),
+    "foxglove_backlog_size": (Parameter.Type.INTEGER, 1024),
 }
+#: s of wall time between the live view's clock broadcasts and between its drop reports
+LIVE_TIME_PERIOD, LIVE_STATS_PERIOD = 0.1, 5.0
 
 
 class RecorderNode(Node):
@@ -78,9 +91,21 @@ class RecorderNode(Node):
         if p["executor"] not in ("events", "single"):
             raise ValueError(f"executor: {p['executor']!r}: expected events or single")
         self.params = p
+        # the server before the file: a port taken leaves no empty bag behind
+        self.live = None
+        if int(p["foxglove_port"]) >= 0:
+            from cinecopter_ros.viz.foxglove_server import FoxgloveLive
+            self.live = FoxgloveLive(str(p["foxglove_host"]), int(p["foxglove_port"]), name="cinecopter",
+                                     queue_size=int(p["foxglove_queue_size"]),
+                                     message_backlog_size=int(p["foxglove_backlog_size"]))
         selector = TopicSelector(p["topics"], p["regex"] or None, p["exclude"] or None, p["include_hidden"])
-        writer = BagWriter(p["output"], compression=p["compression"], chunk_size=int(p["chunk_size"]),
-                           flush_interval=float(p["flush_interval"]), overwrite=bool(p["overwrite"]))
+        try:
+            writer = BagWriter(p["output"], compression=p["compression"], chunk_size=int(p["chunk_size"]),
+                               flush_interval=float(p["flush_interval"]), overwrite=bool(p["overwrite"]))
+        except BaseException:
+            if self.live is not None:
+                self.live.close()
+            raise
         self.recorder = Recorder(writer, selector, warn=lambda m: self.get_logger().warning(m),
                                  info=lambda m: self.get_logger().info(m))
         self.stop = stop or threading.Event()
@@ -94,6 +119,11 @@ class RecorderNode(Node):
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(p["poll_interval"]), self._poll_graph, clock=steady)
         self.create_timer(0.25, self._tick, clock=steady)
+        if self.live is not None:
+            self.create_timer(LIVE_TIME_PERIOD, lambda: self.live.broadcast_time(self._clock.now().nanoseconds),
+                              clock=steady)
+            self.create_timer(LIVE_STATS_PERIOD, self._report_drops, clock=steady)
+            self.get_logger().info(f"Foxglove WebSocket server listening on ws://{self.live.host}:{self.live.port}")
         self._poll_graph()
         self.get_logger().info(f"recording to {p['output']}")
 
@@ -131,12 +161,24 @@ class RecorderNode(Node):
             if topic == "/clock" and msgtype == "rosgraph_msgs/msg/Clock":
                 # recorded anyway: let it set the graph clock too, instead of rclpy's second /clock subscription
                 feed = take_over_sim_clock(self)
-            self._subs[topic] = self.create_subscription(cls, topic, self._callback(channel, topic, feed), qos,
-                                                         raw=True)
+            self._subs[topic] = self.create_subscription(cls, topic, self._callback(channel, topic, feed,
+                                                                                    self._live_forwarder(topic, msgtype, qos)),
+                                                         qos, raw=True)
             self.get_logger().info(
                 f"recording {topic} [{msgtype}] ({offers[0]['reliability']}, {offers[0]['durability']})")
 
-    def _callback(self, channel: int, topic: str, feed_clock=None):
+    def _live_forwarder(self, topic: str, msgtype: str, qos):
+        """The live view's callback for this topic's raw messages, or None without a live view."""
+        if self.live is None:
+            return None
+        try:
+            self.live.advertise(topic, msgtype)
+        except UnknownMessageTypeError as exc:
+            self.get_logger().warning(f"{topic}: recorded, not served live: {exc}")
+            return None
+        return self.live.forwarder(topic, latched=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def _callback(self, channel: int, topic: str, feed_clock=None, forward=None):
         record = self.recorder.record
         clock = self._clock
         stop = self.stop
@@ -151,7 +193,13 @@ class RecorderNode(Node):
             t = clock.now().nanoseconds
             if not record(channel, topic, data, t, t):
                 stop.set()
+            if forward is not None:
+                forward(data, t)
         return on_message
+
+    def _report_drops(self) -> None:
+        for line in self.live.drop_reports():
+            self.get_logger().warning(line)
 
     def _tick(self) -> None:
         self.recorder.tick()
@@ -165,6 +213,8 @@ class RecorderNode(Node):
         self.recorder.close()
         stats = self.recorder.stats
         log = self.get_logger()
+        if self.live is not None:
+            log.info(f"Foxglove server stopped: {self.live.close()}")
         if self.recorder.failed:
             log.error(str(self.recorder.failed))
             return 1
@@ -186,7 +236,7 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
     with signal_stopped_context(args) as (context, stop, own):
         try:
             node = RecorderNode(overrides, context=context, stop=stop)
-        except (ValueError, BagError) as exc:
+        except (ValueError, BagError, PortInUseError) as exc:
             print(f"bag record: {exc}", file=sys.stderr)
             return 1 if isinstance(exc, BagError) else 2
         own(node)

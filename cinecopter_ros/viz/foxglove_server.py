@@ -6,9 +6,15 @@ MCAP (``bag/schema.py``), message encoding ``cdr``, the serialized bytes forward
 
 Why a queue and a sender thread: the DDS callbacks must never wait on the server, whatever a client does. A callback
 only appends to a bounded FIFO (the oldest frame is dropped and counted when it is full); one thread hands the frames
-to the SDK, which keeps a bounded backlog per client (``message_backlog_size``: the oldest frame is dropped for a
+to the SDK every ``SEND_PERIOD``, which keeps a bounded backlog per client (``message_backlog_size``: the oldest frame is dropped for a
 slow client, a client too slow even for control messages is disconnected). Clients subscribe and unsubscribe freely:
-``wanted()`` names the topics at least one client listens to, so the node holds ROS subscriptions for those only.
+``wanted()`` names the topics at least one client listens to, so the bridge node holds ROS subscriptions for those
+only, and a forwarder queues nothing while no client listens (the recorder feeds every topic it records).
+
+Latched topics (transient-local: the plan, its markers, the path): a forwarder made with ``latched=True`` keeps the
+last frame and queues it again when a client subscribes, since the subscription that received it may be older than
+the client (the recorder's). The SDK sends a frame to every client subscribed to its channel, so a client already
+listening gets that frame twice; for a latched topic that is the same state again.
 """
 from __future__ import annotations
 
@@ -25,6 +31,8 @@ from cinecopter_ros.bag.schema import SCHEMA_ENCODING, full_definition, normaliz
 MESSAGE_ENCODING = "cdr"
 DEFAULT_PORT = 8765  # foxglove_bridge's
 DEFAULT_HOST = "127.0.0.1"
+#: s between the sender thread's passes over the frame queue: what a viewer waits at most, besides the network
+SEND_PERIOD = 0.01
 
 log = logging.getLogger("cinecopter.foxglove")
 
@@ -65,7 +73,6 @@ class FrameQueue:
             raise ValueError(f"queue_size: {maxlen!r}: must be >= 1")
         self.maxlen = maxlen
         self._q: deque = deque()
-        self._ready = threading.Event()
 
     def put(self, item: tuple) -> tuple | None:
         """Append (topic_stats, channel, data, log_time); returns the frame dropped to make room, else None."""
@@ -76,17 +83,13 @@ class FrameQueue:
             except IndexError:  # the sender emptied it meanwhile
                 pass
         self._q.append(item)
-        self._ready.set()
         return dropped
 
     def __len__(self) -> int:
         return len(self._q)
 
-    def take(self, timeout: float) -> list:
-        """Every queued frame, oldest first, waiting up to ``timeout`` s for one."""
-        if not self._q:
-            self._ready.wait(timeout)
-        self._ready.clear()
+    def take(self) -> list:
+        """Every queued frame, oldest first (none: an empty list)."""
         out = []
         popleft = self._q.popleft
         while True:
@@ -102,6 +105,8 @@ class _Advertised:
     channel: object
     stats: TopicStats = field(default_factory=TopicStats)
     clients: set = field(default_factory=set)
+    latched: bool = False
+    last: tuple | None = None  # (data, log_time) of a latched topic
 
 
 class FoxgloveLive:
@@ -118,6 +123,7 @@ class FoxgloveLive:
         self._by_channel: dict[int, str] = {}
         self._lock = threading.Lock()
         self.unknown_subscriptions = 0
+        self._reported: dict[str, int] = {}
         self.context = foxglove.Context()
         try:
             self.server = foxglove.start_server(
@@ -182,6 +188,10 @@ class FoxgloveLive:
                 self.unknown_subscriptions += 1
             elif on:
                 adv.clients.add(client_id)
+                if adv.last is not None:
+                    dropped = self.queue.put((adv.stats, adv.channel, *adv.last))
+                    if dropped is not None:
+                        dropped[0].dropped += 1
             else:
                 adv.clients.discard(client_id)
         if adv is None:
@@ -191,22 +201,30 @@ class FoxgloveLive:
             log.info("client %s %s %s", client_id, "subscribed to" if on else "unsubscribed from", name)
 
     # messages ---------------------------------------------------------------------------------------------------
-    def forwarder(self, topic: str) -> Callable[[bytes, int], None]:
-        """A callback for the raw (CDR) messages of ``topic``: (data, log_time_ns) -> queued, never blocking."""
+    def forwarder(self, topic: str, latched: bool = False) -> Callable[[bytes, int], None]:
+        """A callback for the raw (CDR) messages of ``topic``: (data, log_time_ns) -> queued while a client listens,
+        never blocking. ``latched``: keep the last frame for the clients that subscribe later."""
         with self._lock:
             adv = self._topics[topic]
+            adv.latched, adv.last = latched, None
         item_head = (adv.stats, adv.channel)
-        put = self.queue.put
+        put, clients = self.queue.put, adv.clients
 
         def forward(data: bytes, log_time: int) -> None:
+            if latched:
+                adv.last = (data, log_time)
+            if not clients:
+                return
             dropped = put((*item_head, data, log_time))
             if dropped is not None:
                 dropped[0].dropped += 1
         return forward
 
     def _send_loop(self) -> None:
-        while not self._stop.is_set():
-            for stats, channel, data, log_time in self.queue.take(0.1):
+        # Polled, not signalled: a wake-up per frame (thousands per second of a lockstep flight, each a thread switch
+        # and a handover of the interpreter lock in the recorder's process) cost the graph more than the frames.
+        while not self._stop.wait(SEND_PERIOD):
+            for stats, channel, data, log_time in self.queue.take():
                 try:
                     channel.log(data, log_time=log_time)
                     stats.forwarded += 1
@@ -223,10 +241,24 @@ class FoxgloveLive:
             return {t: {"forwarded": a.stats.forwarded, "dropped": a.stats.dropped, "clients": len(a.clients)}
                     for t, a in self._topics.items()}
 
-    def close(self) -> None:
+    def drop_reports(self) -> list[str]:
+        """One line per topic whose dropped count grew since the last call (for the node's log)."""
+        out = []
+        for topic, s in self.stats().items():
+            if s["dropped"] != self._reported.get(topic, 0):
+                self._reported[topic] = s["dropped"]
+                out.append(f"{topic}: {s['dropped']} frames dropped so far ({s['forwarded']} forwarded): "
+                           f"the server fell behind the graph")
+        return out
+
+    def close(self) -> str:
+        """Stop serving; returns the totals, for the node's last log line."""
         self._stop.set()
         self._sender.join(timeout=2.0)
         self.server.stop()
+        totals = self.stats().values()
+        return (f"{sum(s['forwarded'] for s in totals)} frames forwarded, {sum(s['dropped'] for s in totals)} dropped, "
+                f"{self.unknown_subscriptions} subscriptions to unknown channels ignored")
 
 
 class _Listener:
