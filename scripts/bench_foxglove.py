@@ -115,6 +115,54 @@ def graph_cpu(d: dict) -> float:
     return sum(v for k, v in d["node_cpu_s"].items() if v is not None and k != "recorder")
 
 
+def forwarding_cost(frames: int = 30000) -> float:
+    """CPU of this process per frame forwarded (the callback's share, the sender thread and the SDK's threads) to one
+    client in another process, at about a lockstep flight's pace (12 frames per 2 ms)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    sys.path.insert(0, str(ROOT))
+    from cinecopter_ros.viz.foxglove_server import FoxgloveLive
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    payload = bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data="x" * 150), "std_msgs/msg/String"))
+    live = FoxgloveLive(port=free_port(), queue_size=2000)
+    live.advertise("/chatter", "std_msgs/msg/String")
+    client = subprocess.Popen([sys.executable, "-c", f"""
+import sys, time; sys.path.insert(0, {str(ROOT / 'test')!r})
+from foxglove_client import FoxgloveClient
+c = FoxgloveClient('ws://127.0.0.1:{live.port}')
+c.wait_for(lambda: c.channel('/chatter'), 10)
+c.subscribe([c.channel('/chatter')['id']])
+end = time.monotonic() + 20
+while time.monotonic() < end and sum(len(v) for v in c.messages.values()) < {frames}:
+    c.pump(0.2)
+print(sum(len(v) for v in c.messages.values()))
+c.close()
+"""], stdout=subprocess.PIPE, text=True)
+    try:
+        while not live.wanted():
+            time.sleep(0.05)
+        forward = live.forwarder("/chatter")
+
+        def paced(send: bool) -> float:
+            c0 = time.process_time()
+            for i in range(frames):
+                if send:
+                    forward(payload, i)
+                if i % 12 == 11:
+                    time.sleep(0.002)
+            return time.process_time() - c0
+        with_frames = paced(True)
+        time.sleep(0.1)
+        without = paced(False)  # the pacing loop's own CPU
+        received = client.communicate(timeout=30)[0].strip()
+    finally:
+        live.close()
+    print(f"forwarding: {(with_frames - without) / frames * 1e6:.1f} us of CPU per frame, {frames} frames, "
+          f"{received} received by the client")
+    return (with_frames - without) / frames
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--plan", default="example1.yaml")
@@ -122,7 +170,12 @@ def main() -> int:
     ap.add_argument("--real-time-factor", type=float, default=0.0,
                     help="0: lockstep, as fast as the graph goes (the cost is the real-time factor lost); 1: paced "
                          "at real time, as a drone flies (the cost is CPU and the periods a node delivered late)")
+    ap.add_argument("--forwarding", action="store_true",
+                    help="only the forwarding path's CPU per frame, without a graph")
     args = ap.parse_args()
+    if args.forwarding:
+        forwarding_cost()
+        return 0
     modes = ("none", "idle", "client", "client_idle")
     print(f"plan {args.plan}, real-time factor {args.real_time_factor or 'unbounded (lockstep)'}; load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     runs: dict = {m: [] for m in modes}

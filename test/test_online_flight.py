@@ -45,7 +45,7 @@ RECORDING = QoSProfile(depth=5000, history=STREAM.history, reliability=STREAM.re
                        durability=STREAM.durability)
 from cinecopter_ros.ros.trajectory_msgs import trajectory_from_msg
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 
 CONFIG = ROOT / "config"
 HORIZON = 3
