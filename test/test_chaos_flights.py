@@ -79,7 +79,11 @@ def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
     catches up in trajectory time, far from where the gimbal held; the autopilot rejoins its references at a
     bounded rate. In lockstep the simulator stops waiting for it after 1 s of wall time: a 1.5 s stall there flew a
     133 deg/s jump of the filmed camera before (a CI run's 138 deg/s in the windy ANAFI flight)."""
-    r = fly_one(11, tmp_path, real_time_factor=rtf, node="camera_controller", plan="example1", fault="freeze")
+    # In lockstep the graph flies the rest of a short plan in the second the simulator stops waiting: example 1's
+    # 18 s ended before the controller resumed once the freeze came late (this process, which triggers it, lagging
+    # 2-3 s of graph time behind a fast graph); benchmark2's 47 s leave the resumption in the flight.
+    plan = "example1" if rtf > 0 else "benchmark2"
+    r = fly_one(11, tmp_path, real_time_factor=rtf, node="camera_controller", plan=plan, fault="freeze")
     assert r.kill.fault == "freeze" and r.kill.restarted, fault_applied(r, tmp_path / "flight-0011")
     assert not r.violations, r.violations
     # the executor's stream never stops for the frozen node: Fast DDS's default 1 s health check of the frozen

@@ -8,6 +8,7 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -150,9 +151,9 @@ def _half_frame(port: int) -> None:
         s.sendall(bytes([0x81, 0x80 | 126, 0, 200]) + b"\x01\x02\x03\x04" + b"0123456789")
 
 
-def test_garbage_unknown_channels_and_vanishing_clients_are_ignored(live_graph):
-    log_before = len(bridge_log(live_graph))
-    bad = FoxgloveClient(live_graph["url"])
+def _misbehave(url: str, port: int) -> None:
+    """Garbage, subscriptions to unknown channels, clients that vanish mid-frame or subscribed to everything."""
+    bad = FoxgloveClient(url)
     bad.wait_for(lambda: bad.channel("/drone/odom"), timeout=30)
     for junk in ("not json at all", "{\"op\": \"frobnicate\"}", "{\"op\": \"subscribe\"}", "[1, 2, 3]",
                  json.dumps({"op": "subscribe", "subscriptions": [{"id": 77, "channelId": 987654}]}),
@@ -169,13 +170,33 @@ def test_garbage_unknown_channels_and_vanishing_clients_are_ignored(live_graph):
         pass
     bad.ws.close()
     for _ in range(3):
-        _half_frame(live_graph["port"])
+        _half_frame(port)
     # a client subscribed to everything that disconnects without a word
-    rude = FoxgloveClient(live_graph["url"])
+    rude = FoxgloveClient(url)
     rude.wait_for(lambda: rude.channel("/drone/odom"), timeout=30)
     rude.subscribe(list(rude.channels))
     rude.pump(0.5)
     rude.ws.socket.close()
+
+
+def _caught(f, *args) -> list[BaseException]:
+    try:
+        f(*args)
+    except BaseException as exc:  # noqa: BLE001 - reported by the test's thread
+        return [exc]
+    return []
+
+
+def _misbehaviour_logged(log: str) -> None:
+    """Every bad request was logged (by the SDK's server, into its node's log)."""
+    assert log.count("Invalid message from") >= 6, log
+    assert "unknown channel: 987654" in log, log
+    assert log.count("Connection reset") >= 3, log  # the clients that vanished mid-frame or without a close
+
+
+def test_garbage_unknown_channels_and_vanishing_clients_are_ignored(live_graph):
+    log_before = len(bridge_log(live_graph))
+    _misbehave(live_graph["url"], live_graph["port"])
 
     # the bridge and the graph go on: a new client is served as before
     pids = live_graph["pids"]
@@ -192,10 +213,7 @@ def test_garbage_unknown_channels_and_vanishing_clients_are_ignored(live_graph):
         good.close()
     log = bridge_log(live_graph)[log_before:]
     print(log[-3000:])
-    # every bad request was logged (by the SDK's server, into the bridge's log), none reached the graph
-    assert log.count("Invalid message from") >= 6, log
-    assert "unknown channel: 987654" in log, log
-    assert log.count("Connection reset") >= 3, log  # the clients that vanished mid-frame or without a close
+    _misbehaviour_logged(log)  # and none reached the graph
     assert all(Path(f"/proc/{pid}").exists() for pid in pids.values()), pids
 
 
@@ -237,7 +255,7 @@ def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
                             "--run-dir", str(run_dir), "--foxglove", str(port), "--json"],
                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wanted = ("/mission/flat_setpoint", "/drone/odom", "/tf", "/flight_plan/markers", "/trajectory/path")
-    client = None
+    client, misbehaving, failures = None, None, []
     subs: dict[str, int] = {}
     try:
         deadline = time.monotonic() + 120
@@ -246,7 +264,11 @@ def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
                 client = FoxgloveClient(f"ws://127.0.0.1:{port}", open_timeout=2)
             except OSError:
                 time.sleep(0.2)
-        assert client is not None, "the bridge of the flight never listened"
+        assert client is not None, "the live view of the flight never listened"
+        # the flight's recorder serves it: clients that misbehave meanwhile touch neither the flight nor its record
+        misbehaving = threading.Thread(target=lambda: failures.extend(_caught(_misbehave, f"ws://127.0.0.1:{port}",
+                                                                              port)), daemon=True)
+        misbehaving.start()
         while fly.poll() is None and time.monotonic() < deadline + 300:
             try:
                 client.pump(0.2)
@@ -266,6 +288,8 @@ def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
             except Exception:
                 pass
     assert fly.returncode == 0, stderr[-3000:]
+    misbehaving.join(60)
+    assert not misbehaving.is_alive() and not failures, failures
     plan_id = json.loads(stdout)["plan_id"]
     counts = {t: len(client.messages[s]) for t, s in subs.items()}
     print("received during the flight:", counts)
@@ -280,3 +304,5 @@ def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
     assert not (run_dir / "foxglove_bridge.log").exists()
     log = (run_dir / "recorder.log").read_text()
     assert "Foxglove server stopped:" in log and "frames forwarded, 0 dropped" in log, log[-2000:]
+    _misbehaviour_logged(log)
+    assert "wrote " in log and " messages on " in log, log[-2000:]  # the bag finalised
