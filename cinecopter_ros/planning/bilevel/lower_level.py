@@ -61,6 +61,30 @@ class LowerSolution:
         return self.x.reshape(len(self.dt), 3, degree + 1)
 
 
+class _KKTHead:
+    """The KKT matrix [[P, Eᵀ, Gᴬᵀ], [E, 0, 0], [Gᴬ, 0, −δI]] for one (P, E) and the active rows Gᴬ of each
+    active-set round, assembled from coordinate triplets: scipy's ``bmat`` took 0.8 ms per matrix here, five times
+    the factorisation."""
+
+    def __init__(self, P, E):
+        P, E = P.tocoo(), E.tocoo()
+        self.nx, self.m = P.shape[0], E.shape[0]
+        nx = self.nx
+        self.rows = [P.row, E.col, nx + E.row]
+        self.cols = [P.col, nx + E.row, E.col]
+        self.data = [P.data, E.data, E.data]
+
+    def with_rows(self, GA, delta: float):
+        G = GA.tocoo()
+        na, off = GA.shape[0], self.nx + self.m
+        diag = off + np.arange(na)
+        n = off + na
+        rows = np.concatenate(self.rows + [G.col, off + G.row, diag])
+        cols = np.concatenate(self.cols + [off + G.row, G.col, diag])
+        data = np.concatenate(self.data + [G.data, G.data, np.full(na, delta)])
+        return sp.csc_matrix((data, (rows, cols)), shape=(n, n))
+
+
 def _block(piece: int, axis: int, n: int) -> slice:
     s = (3 * piece + axis) * (n + 1)
     return slice(s, s + n + 1)
@@ -80,6 +104,7 @@ class LowerLevel:
         self._build_inequalities()
         self._build_cost()
         self._active = np.zeros(0, dtype=int)
+        self._warm = None  # (x, y) of the last solution: OSQP's start when the active set changes
         self._piece_index = {}
 
     # ------------------------------------------------------------------ assembly
@@ -265,10 +290,11 @@ class LowerLevel:
             return sp.csr_matrix((vals, (rows, cols)), shape=shape), scalar
         return np.bincount(cols, weights=vals, minlength=shape[0]), scalar
 
-    def _scales(self, dt):
+    def _scales(self, dt, P=None):
         """Frozen scalings (objective s, equality rows σ): they do not change x*, so the sensitivities computed
-        with them held constant are exact; they only keep the KKT matrix well conditioned."""
-        H, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx))
+        with them held constant are exact; they only keep the KKT matrix well conditioned. ``P``: the QP's 2H at dt,
+        if already built."""
+        H = self._sum(self.cost_terms, dt, (self.nx, self.nx))[0] if P is None else 0.5 * P
         s = 1.0 / max(float(abs(H).max()), 1e-300)
         sigma = np.ones(self.m_eq)
         for r in range(self.m_eq):
@@ -290,7 +316,7 @@ class LowerLevel:
         if dt.shape != (self.N,) or not np.all(np.isfinite(dt)) or np.any(dt <= 0):
             raise LowerLevelError(f"durations must be {self.N} positive numbers, got {dt}")
         P, q, E, e, u = self.qp_matrices(dt)
-        s, sigma = self._scales(dt)
+        s, sigma = self._scales(dt, P)
         Ps, qs, Es, es = s * P, s * q, sp.diags(sigma) @ E, sigma * e
         notes, calls = [], 0
         if self.o.lower_solver != "osqp":
@@ -309,6 +335,10 @@ class LowerLevel:
     def _finish(self, sol, dt, P, q, u, s, sigma, calls, notes):
         x, lam, mu, active, lu = sol
         self._active = active
+        y = np.zeros(self.m_eq + self.G.shape[0])
+        y[:self.m_eq] = lam
+        y[self.m_eq + active] = mu
+        self._warm = (x, y)
         cost = float(0.5 * x @ (P @ x) + q @ x + u)
         return LowerSolution(x, dt.copy(), lam, mu, active, cost, calls, notes, lu, (s, sigma))
 
@@ -320,6 +350,8 @@ class LowerLevel:
         # Moderate accuracy is enough: OSQP only proposes the active set, which the KKT re-solve certifies.
         prob.setup(sp.triu(Ps).tocsc(), qs, A, lo, hi, verbose=False, eps_abs=eps, eps_rel=eps, max_iter=iters,
                    polishing=True, adaptive_rho=True)
+        if self._warm is not None:
+            prob.warm_start(x=self._warm[0], y=self._warm[1])
         res = prob.solve(raise_error=False)
         status = str(res.info.status).lower()
         if ("solved" not in status and "maximum iterations" not in status) or res.x is None or \
@@ -337,14 +369,14 @@ class LowerLevel:
         primal feasible, drop the most negative multiplier of each checkpoint). None if that does not settle within ``rounds``."""
         active = np.unique(np.asarray(active, dtype=int))
         tol_p = 1e-8 * (1.0 + np.abs(self.h))  # metres: far below the verifier's tolerance
+        head = _KKTHead(Ps, Es)
         for _ in range(rounds):
             GA = self.G[active]
             # −δI on the active block keeps K invertible if two active rows are (nearly) dependent.
             # (SuperLU: dense LAPACK was slower here, its threads competing on a loaded machine.)
             rhs = np.concatenate([-qs, es, self.h[active]])
             try:
-                reg = sp.diags(np.full(active.size, -1e-12)) if active.size else None
-                lu = splu(sp.bmat([[Ps, Es.T, GA.T], [Es, None, None], [GA, None, reg]], format="csc"))
+                lu = splu(head.with_rows(GA, -1e-12))
                 z = lu.solve(rhs)
             except (RuntimeError, ValueError):
                 return None
