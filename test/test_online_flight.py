@@ -350,9 +350,11 @@ def test_planner_killed_mid_stream_stops_the_drone_at_rest_on_the_tail(graph, cl
     plan_id = client.submit(text_of(data))
     first = client.wait_trajectory(plan_id)
     mission = Mission(client, plan_id)
-    # killed once the drone flies: the executor has the trajectory then (the goal may reach it before the first
-    # publication does on a loaded machine, and a dead planner's latched publication is gone with it)
-    assert mission.spin_until(lambda f: f.trajectory_time > 0.0, timeout=60.0), "the mission never started"
+    # killed once the mission runs (its first feedback): the executor has the trajectory then (the goal may reach
+    # it before the first publication does on a loaded machine, and a dead planner's latched publication is gone
+    # with it). Not later: every piece committed meanwhile is flown before the stop (167 s when it waited for the
+    # trajectory time to move, beside the other tests)
+    assert mission.spin_until(lambda f: True, timeout=60.0), "the mission never started"
     graph.procs["trajectory_planner"].kill()
     client.spin_for(0.5)
     last = client.updates(plan_id)[-1]
