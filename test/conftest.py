@@ -86,9 +86,10 @@ def cli_on_a_copy(tmp_path_factory, command: str, bag: Path, name: str):
 
 def fresh_domain_id() -> int:
     """A ROS_DOMAIN_ID no other test module of this run uses (and unlikely to collide with another run). Two pytest
-    runs side by side (scripts/test) keep apart by their CINECOPTER_TEST_DOMAINS: the first of 100 ids (default 1)."""
+    runs side by side (scripts/test) keep apart by their CINECOPTER_TEST_DOMAINS, "FIRST-LAST" (default 1-100)."""
     _domain_counter[0] += 1
-    return int(os.environ.get("CINECOPTER_TEST_DOMAINS", "1")) + (os.getpid() * 7 + _domain_counter[0]) % 100
+    first, last = (int(v) for v in os.environ.get("CINECOPTER_TEST_DOMAINS", "1-100").split("-"))
+    return first + (os.getpid() * 7 + _domain_counter[0]) % (last - first + 1)
 
 
 @pytest.fixture(scope="module")

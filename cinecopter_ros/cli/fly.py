@@ -72,12 +72,14 @@ def _start_camera_args(plan) -> list[str]:
             "-p", f"home_zoom:={float(sc.effective('zoom'))!r}"]
 
 
-def _nodes(args, home, drone: str, wind, run_dir: Path, camera: bool, plan=None) -> list[tuple[NodeSpec, list[str]]]:
+def _nodes(args, home, drone: str, wind, run_dir: Path, camera: bool, plan=None,
+           live: list[str] = ()) -> list[tuple[NodeSpec, list[str]]]:
     """The recorder, then the nodes of config/graph.yaml (without the camera nodes for --no-camera), each with the
-    parameters of this flight."""
+    parameters of this flight; ``live``: the recorder's arguments to serve the live view."""
     fmt = lambda v: "[" + ",".join(repr(float(x)) for x in v) + "]"  # noqa: E731  (floats: "0.0", never "0")
     ros_args = {
-        "recorder": ["-p", f"output:={args.bag.resolve()}", "-p", "overwrite:=true", "-p", "use_sim_time:=true"],
+        "recorder": ["-p", f"output:={args.bag.resolve()}", "-p", "overwrite:=true", "-p", "use_sim_time:=true",
+                     *live],
         "simulator": ["-p", f"home:={fmt(home)}", "-p", f"drone:={drone}", "-p", f"wind:={fmt(wind)}",
                       "-p", f"gusts:={args.gusts}", "-p", f"seed:={args.seed}",
                       "-p", f"real_time_factor:={args.real_time_factor}",
@@ -229,13 +231,12 @@ def run(args) -> int:
     except ValueError as exc:
         return fail(str(exc), EXIT_USAGE)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    nodes = _nodes(args, home, drone, wind, run_dir, camera=not args.no_camera, plan=result.plan)
     from cinecopter_ros.viz.foxglove_server import PortInUseError
     try:
         live = foxglove_recorder_args(args)  # checked before any node starts
     except PortInUseError as exc:
         return fail(str(exc), EXIT_USAGE)
-    nodes = [(spec, ros_args + live if spec is RECORDER else ros_args) for spec, ros_args in nodes]
+    nodes = _nodes(args, home, drone, wind, run_dir, camera=not args.no_camera, plan=result.plan, live=live)
     started_at = time.monotonic()
     say = (lambda *_: None) if args.json else (lambda m: print(m, file=sys.stderr, flush=True))
     say(f"graph on ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, logs in {run_dir}")

@@ -50,25 +50,27 @@ def add_foxglove_arguments(p) -> None:
                         f"0.0.0.0 opens it to the network)")
 
 
-def foxglove_recorder_args(args) -> list[str]:
-    """The recorder's ROS arguments that make it serve the live view itself for ``--foxglove`` (``fly``, which
-    always records: no separate bridge subscribes to every topic a second time), after checking that the address can
-    be listened on (PortInUseError names the cause); none without ``--foxglove``."""
-    if getattr(args, "foxglove", None) is None:
-        return []
-    from cinecopter_ros.viz.foxglove_server import check_port
-    check_port(args.foxglove_host, args.foxglove)
-    return ["-p", f"foxglove_host:={args.foxglove_host}", "-p", f"foxglove_port:={args.foxglove}"]
-
-
-def foxglove_node(args) -> tuple[NodeSpec, list[str]] | None:
-    """The bridge and its ROS arguments for ``--foxglove`` on a graph without a recorder, after checking that its
-    address can be listened on (PortInUseError names the cause), or None without ``--foxglove``."""
+def _foxglove_address(args) -> tuple[str, int] | None:
+    """(host, port) of ``--foxglove``, checked to be listenable (PortInUseError names the cause); None without it."""
     if getattr(args, "foxglove", None) is None:
         return None
     from cinecopter_ros.viz.foxglove_server import check_port
     check_port(args.foxglove_host, args.foxglove)
-    return FOXGLOVE_BRIDGE, ["-p", f"host:={args.foxglove_host}", "-p", f"port:={args.foxglove}"]
+    return args.foxglove_host, args.foxglove
+
+
+def foxglove_recorder_args(args) -> list[str]:
+    """The recorder's ROS arguments that make it serve the live view itself for ``--foxglove`` (``fly``, which
+    always records: no separate bridge subscribes to every topic a second time); none without ``--foxglove``."""
+    address = _foxglove_address(args)
+    return [] if address is None else ["-p", f"foxglove_host:={address[0]}", "-p", f"foxglove_port:={address[1]}"]
+
+
+def foxglove_node(args) -> tuple[NodeSpec, list[str]] | None:
+    """The bridge and its ROS arguments for ``--foxglove`` on a graph without a recorder, or None without
+    ``--foxglove``."""
+    address = _foxglove_address(args)
+    return None if address is None else (FOXGLOVE_BRIDGE, ["-p", f"host:={address[0]}", "-p", f"port:={address[1]}"])
 
 
 def load_graph(path: Path | None = None) -> list[NodeSpec]:

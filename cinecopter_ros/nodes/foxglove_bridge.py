@@ -21,13 +21,13 @@ import sys
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy
 
 from cinecopter_ros.bag.recorder import is_hidden
 from cinecopter_ros.bag.ros_qos import profile_from_rclpy, subscription_qos
 from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.ros.cdr import decoder, take_over_sim_clock
+from cinecopter_ros.ros.live_view import is_latched, serve_live
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
 from cinecopter_ros.viz.foxglove_server import DEFAULT_HOST, DEFAULT_PORT, FoxgloveLive, PortInUseError
@@ -63,10 +63,8 @@ class FoxgloveBridge(Node):
             self._subscribe_sim_clock()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # the bridge keeps serving while simulation time stands still
         self.create_timer(float(p["poll_interval"]), self._poll_graph, clock=wall)
-        self.create_timer(float(p["time_period"]), self._broadcast_time, clock=wall)
-        self.create_timer(float(p["stats_period"]), self._report_drops, clock=wall)
+        serve_live(self, self.live, float(p["time_period"]), float(p["stats_period"]))
         self._poll_graph()
-        self.get_logger().info(f"Foxglove WebSocket server listening on ws://{self.live.host}:{self.live.port}")
 
     def _poll_graph(self) -> None:
         present = {}
@@ -129,7 +127,7 @@ class FoxgloveBridge(Node):
             self.get_logger().warning(f"{topic}: not served: {exc}")
             return
         qos = subscription_qos([profile_from_rclpy(i.qos_profile) for i in infos], SUBSCRIPTION_DEPTH)
-        forward = self.live.forwarder(topic, latched=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
+        forward = self.live.forwarder(topic, latched=is_latched(qos))
         now = self._clock.now
 
         def on_message(data: bytes) -> None:
@@ -146,13 +144,6 @@ class FoxgloveBridge(Node):
         else:
             self.destroy_subscription(sub)
         self.get_logger().info(f"no client on {topic}: unsubscribed")
-
-    def _broadcast_time(self) -> None:
-        self.live.broadcast_time(self._clock.now().nanoseconds)
-
-    def _report_drops(self) -> None:
-        for line in self.live.drop_reports():
-            self.get_logger().warning(line)
 
     def close(self) -> None:
         # Python's logging: rclpy's context may already be shut down (SIGTERM) when the node closes

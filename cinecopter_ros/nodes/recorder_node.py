@@ -32,7 +32,6 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy
 
 from cinecopter_ros.bag.errors import BagError
 from cinecopter_ros.bag.recorder import Recorder, TopicSelector
@@ -41,6 +40,7 @@ from cinecopter_ros.bag.ros_types import message_class
 from cinecopter_ros.bag.schema import UnknownMessageTypeError
 from cinecopter_ros.bag.writer import BagWriter
 from cinecopter_ros.ros.cdr import decoder, take_over_sim_clock
+from cinecopter_ros.ros.live_view import is_latched, serve_live
 from cinecopter_ros.ros.runner import (make_executor, scheduling_error, settle_garbage_collector,
                                        signal_stopped_context)
 from cinecopter_ros.viz.foxglove_server import DEFAULT_HOST, PortInUseError
@@ -120,10 +120,7 @@ class RecorderNode(Node):
         self.create_timer(float(p["poll_interval"]), self._poll_graph, clock=steady)
         self.create_timer(0.25, self._tick, clock=steady)
         if self.live is not None:
-            self.create_timer(LIVE_TIME_PERIOD, lambda: self.live.broadcast_time(self._clock.now().nanoseconds),
-                              clock=steady)
-            self.create_timer(LIVE_STATS_PERIOD, self._report_drops, clock=steady)
-            self.get_logger().info(f"Foxglove WebSocket server listening on ws://{self.live.host}:{self.live.port}")
+            serve_live(self, self.live, LIVE_TIME_PERIOD, LIVE_STATS_PERIOD)
         self._poll_graph()
         self.get_logger().info(f"recording to {p['output']}")
 
@@ -176,7 +173,7 @@ class RecorderNode(Node):
         except UnknownMessageTypeError as exc:
             self.get_logger().warning(f"{topic}: recorded, not served live: {exc}")
             return None
-        return self.live.forwarder(topic, latched=qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
+        return self.live.forwarder(topic, latched=is_latched(qos))
 
     def _callback(self, channel: int, topic: str, feed_clock=None, forward=None):
         record = self.recorder.record
@@ -196,10 +193,6 @@ class RecorderNode(Node):
             if forward is not None:
                 forward(data, t)
         return on_message
-
-    def _report_drops(self) -> None:
-        for line in self.live.drop_reports():
-            self.get_logger().warning(line)
 
     def _tick(self) -> None:
         self.recorder.tick()

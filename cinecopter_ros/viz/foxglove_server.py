@@ -105,7 +105,6 @@ class _Advertised:
     channel: object
     stats: TopicStats = field(default_factory=TopicStats)
     clients: set = field(default_factory=set)
-    latched: bool = False
     last: tuple | None = None  # (data, log_time) of a latched topic
 
 
@@ -206,7 +205,7 @@ class FoxgloveLive:
         never blocking. ``latched``: keep the last frame for the clients that subscribe later."""
         with self._lock:
             adv = self._topics[topic]
-            adv.latched, adv.last = latched, None
+            adv.last = None
         item_head = (adv.stats, adv.channel)
         put, clients = self.queue.put, adv.clients
 
