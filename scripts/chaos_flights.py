@@ -37,6 +37,9 @@ from chaos_bag import (CORRIDOR_TOLERANCE_M, DIAGNOSTICS_PERIOD_S, HOVER_WITHIN_
                        MIN_ALTITUDE_M, check_flight)
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from cinecopter_ros.nodes.forkserver import own_command  # noqa: E402
+
 PLANS = ("example1", "panorama", "benchmark1")
 FAULTS = ("kill", "freeze")
 KILLABLE = ("flight_plan_server", "trajectory_planner", "mission_executor", "camera_controller", "attitude_fusion")
@@ -108,6 +111,7 @@ class Restarter:
         if pid is None:
             return _not_running(name, fly)
         cmd, env, cwd = _process_snapshot(pid)
+        cmd = own_command(cmd, name)  # a node forked from a fork server restarts in an interpreter of its own
         try:
             os.killpg(pid, signal.SIGKILL)  # fly starts every node in its own session
         except ProcessLookupError:

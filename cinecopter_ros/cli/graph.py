@@ -17,6 +17,8 @@ from pathlib import Path
 
 import yaml
 
+from cinecopter_ros.nodes import forkserver
+from cinecopter_ros.nodes.segments import node_argv
 from cinecopter_ros.paths import config_dir, run_dir
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
 
@@ -100,23 +102,78 @@ def start_node(rundir: Path, spec: NodeSpec, env: dict | None = None, extra_ros_
     pid = node_pid(rundir, spec)
     if pid is not None:
         return pid
-    cmd = [sys.executable, "-m", spec.module, *spec.extra_args, "--ros-args", "-r", f"__node:={spec.name}",
-           "--params-file", str(config_dir() / spec.params), *(extra_ros_args or [])]
+    cmd = [sys.executable, "-m", spec.module, *spec.extra_args,
+           *node_argv(spec.name, str(config_dir() / spec.params), list(extra_ros_args or []))]
     pid = _spawn(rundir, spec.name, cmd, env)
     (rundir / f"{spec.name}.pid").write_text(f"{pid}\n")
     return pid
 
 
-def _spawn(rundir: Path, name: str, cmd: list[str], env: dict | None) -> int:
-    """A node process in its own session (a terminal's Ctrl-C does not reach it), logging to ``name``.log."""
+def _node_env(rundir: Path, env: dict | None) -> dict:
     rundir.mkdir(parents=True, exist_ok=True)
     node_env = dict(os.environ if env is None else env)
     node_env.setdefault("CINECOPTER_RUN_DIR", str(rundir))
     node_env["PYTHONUNBUFFERED"] = "1"
+    return node_env
+
+
+def _spawn(rundir: Path, name: str, cmd: list[str], env: dict | None) -> int:
+    """A node process in its own session (a terminal's Ctrl-C does not reach it), logging to ``name``.log."""
+    node_env = _node_env(rundir, env)
     with open(rundir / f"{name}.log", "ab") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 env=node_env, start_new_session=True, cwd=rundir)
     return proc.pid
+
+
+#: "0": start each node in an interpreter of its own instead of forking them from one (nodes/forkserver.py).
+FORK_ENV = "CINECOPTER_FORK"
+#: Wall-clock limit for the fork server to import the nodes and report their PIDs; past it they start one by one.
+FORKSERVER_TIMEOUT_S = 60.0
+
+
+def forking(env: dict | None = None) -> bool:
+    """Whether nodes start forked from one interpreter (the default where the OS forks)."""
+    return hasattr(os, "fork") and (os.environ if env is None else env).get(FORK_ENV, "1") != "0"
+
+
+def start_forked(rundir: Path, members: list[tuple[NodeSpec, list[str]]], env: dict | None = None) -> dict[str, int]:
+    """Start ``members`` (none already running, none with module arguments) from one interpreter that imports their
+    modules once and forks a process per node (nodes/forkserver.py); write their PID files, return name -> PID.
+    Nodes it could not start (a module that fails to import, the server itself failing) are missing from the
+    result: the caller starts them on their own."""
+    import selectors
+
+    cmd = [sys.executable, "-m", forkserver.MODULE]
+    for spec, ros_args in members:
+        cmd += ["--node", spec.name, spec.module, str(config_dir() / spec.params), *ros_args]
+    with open(rundir / "forkserver.log", "ab") if rundir.is_dir() else open(os.devnull, "wb") as log:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, stdin=subprocess.DEVNULL,
+                                env=_node_env(rundir, env), start_new_session=True, cwd=rundir)
+    pids: dict[str, int] = {}
+    names = {spec.name for spec, _ in members}
+    deadline = time.monotonic() + FORKSERVER_TIMEOUT_S
+    buffer = b""
+    with selectors.DefaultSelector() as sel:
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        done = False
+        while not done and time.monotonic() < deadline:
+            if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
+                break
+            chunk = os.read(proc.stdout.fileno(), 4096)
+            if not chunk:
+                break  # the server ended (its reason is in forkserver.log)
+            buffer += chunk
+            *lines, buffer = buffer.split(b"\n")
+            for line in lines:
+                word = line.decode(errors="replace").split()
+                if word == [forkserver.READY]:
+                    done = True
+                elif len(word) == 2 and word[0] in names and word[1].isdigit():
+                    pids[word[0]] = int(word[1])
+                    (rundir / f"{word[0]}.pid").write_text(f"{word[1]}\n")
+    proc.stdout.close()
+    return pids
 
 
 #: The nodes `--composed` runs in one process: the 100 Hz chain between the clock and the references it waits for
@@ -158,12 +215,19 @@ def start_composed(rundir: Path, members: list[tuple[NodeSpec, list[str]]], env:
 def start_nodes(rundir: Path, nodes: list[tuple[NodeSpec, list[str]]], env: dict | None = None,
                 composed: bool = False) -> dict[str, int]:
     """Start each node in its own process, or with ``composed`` the :data:`COMPOSED_NODES` among them in one;
-    return each node's PID."""
+    return each node's PID. The processes are forked from one interpreter that imported the nodes' modules once
+    (:func:`start_forked`) unless ``$CINECOPTER_FORK`` is "0"; an already running node is left alone."""
     chain = [(spec, a) for spec, a in nodes if composed and spec.name in COMPOSED_NODES]
     pids = {}
     if chain:
         pid = start_composed(rundir, chain, env)
         pids.update({spec.name: pid for spec, _ in chain})
+    rest = [(spec, a) for spec, a in nodes if spec.name not in pids]
+    pids.update({spec.name: pid for spec, _ in rest if (pid := node_pid(rundir, spec)) is not None})
+    fork = [(spec, a) for spec, a in rest if spec.name not in pids and not spec.extra_args]
+    if len(fork) > 1 and forking(env):
+        rundir.mkdir(parents=True, exist_ok=True)
+        pids.update(start_forked(rundir, fork, env))
     for spec, ros_args in nodes:
         if spec.name not in pids:
             pids[spec.name] = start_node(rundir, spec, env=env, extra_ros_args=ros_args)

@@ -7,6 +7,8 @@ import time
 import rclpy
 from rclpy.node import Node
 
+from cinecopter_ros.ros.transport import use_graph_transport
+
 
 class Unreachable(RuntimeError):
     """The service, action or topic the command needs is not on the graph."""
@@ -14,6 +16,10 @@ class Unreachable(RuntimeError):
 
 @contextlib.contextmanager
 def client_node(name: str = "cinecopter_cli"):
+    """The command's node, on the graph's own transport and discovery settings (ros/transport.py): with rmw's
+    defaults a command started beside a starting graph met its last node's endpoints 4.0-4.2 s after the start
+    in most runs, against 1.1-1.5 s (docs/benchmarks.md)."""
+    use_graph_transport()
     rclpy.init(args=[])
     node = Node(name, start_parameter_services=False)
     try:

@@ -38,6 +38,8 @@ def _sink(rec, args, blueprint) -> str:
 
 def run_live(args) -> int:
     import rclpy
+
+    from cinecopter_ros.ros.transport import use_graph_transport
     import rerun as rr
     from rclpy.executors import ExternalShutdownException
 
@@ -54,6 +56,7 @@ def run_live(args) -> int:
     except Exception as exc:  # noqa: BLE001 - no viewer binary, a port taken...: say it, exit 1
         return fail(f"view --live: cannot open the rerun stream: {exc}", EXIT_INVALID)
     print(f"streaming the live graph to {where}", file=sys.stderr)
+    use_graph_transport()  # as every command's node (cli/rosclient.client_node)
     rclpy.init(args=[])
     node = rclpy.create_node("cinecopter_view_live", start_parameter_services=False)
     bad: dict[str, int] = {}

@@ -14,33 +14,9 @@ import importlib
 import sys
 from functools import partial
 
+from cinecopter_ros.nodes.segments import parse_segments
 from cinecopter_ros.ros.intra_process import IntraProcessBus, composed_class
 from cinecopter_ros.ros.runner import run_nodes
-
-FLAG = "--node"
-
-
-def parse_segments(argv: list[str]) -> list[tuple[str, str, str, list[str]]]:
-    """``[--node NAME MODULE PARAMS ARGS...]...`` -> [(name, module, params file, ros args)]; ValueError if bad."""
-    if not argv or argv[0] != FLAG:
-        raise ValueError(f"expected {FLAG} NAME MODULE PARAMS_FILE [ROS ARGS...], got {argv[:1]}")
-    segments, current = [], None
-    for arg in argv:
-        if arg == FLAG:
-            current = []
-            segments.append(current)
-        else:
-            current.append(arg)
-    out = []
-    for seg in segments:
-        if len(seg) < 3:
-            raise ValueError(f"{FLAG} needs NAME MODULE PARAMS_FILE, got {seg}")
-        out.append((seg[0], seg[1], seg[2], seg[3:]))
-    names = [s[0] for s in out]
-    if len(set(names)) != len(names):
-        raise ValueError(f"a node name appears twice: {names}")
-    return out
-
 
 def node_factory(name: str, module: str, params: str, ros_args: list[str], bus: IntraProcessBus):
     """The factory of one composed node: its module's ``NODE`` class with its own arguments, on ``bus``."""
