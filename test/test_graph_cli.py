@@ -70,6 +70,7 @@ def test_graph_up_status_down_leaves_no_process(tmp_path, ros_domain):
     assert not list((tmp_path / "run").glob("*.pid"))
 
 
+@pytest.mark.realtime  # 10 s of a command waiting for a service that never comes: run beside the others
 def test_commands_exit_5_when_the_graph_is_down(tmp_path, ros_domain):
     env = dict(os.environ, CINECOPTER_RUN_DIR=str(tmp_path / "run"))
     result = cinecopter("plan", "list", env=env)
