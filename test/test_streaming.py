@@ -177,6 +177,22 @@ def test_bilevel_horizon_on_a_random_walk_never_gives_up():
     assert set(out.dense_excess) == {"speed", "acceleration", "jerk", "corridor"}
 
 
+@pytest.mark.slow
+def test_a_bilevel_step_its_warm_start_cannot_solve_is_solved_from_its_shifted_fallback():
+    """Step 6 of a seeded 50-waypoint walk: from the previous durations and (3.55) for the new leg, the SQP fails
+    (its QP sub-problem, at a constrained start); solved again from the durations of the shifted fallback, the step
+    is an optimum, not a fallback that stops the drone at a waypoint (it was one before)."""
+    prep = walk_plan(50, seed=0)
+    retried = []
+    for u in plan_stream("bilevel", prep, H3):
+        assert not u.fallback, u.message
+        if "solved from the shifted fallback's durations" in u.message:
+            retried.append(u.step)
+        if u.step == 7:
+            break
+    assert retried == [6]
+
+
 def _splice_starts(data: dict, settings):
     """The splice states of a live amendment of a random walk flown while it streams: from every third publication,
     the first waypoint passage after an earliest instant 1.5 s before the committed end."""

@@ -185,6 +185,29 @@ def shifted_fallback(prev: WindowResult, window: Window, limits, options: Bileve
                         r.osqp_calls, notes)
 
 
+#: Wall-clock limit of each SQP of a step's second attempt, from its shifted fallback's durations: the attempts that
+#: succeeded took 0.07-0.65 s, those that failed 1.5-12.5 s without it (seeded walks of 20, 50 and 100 waypoints).
+RETRY_TIMEOUT_S = 1.0
+
+
+def _from_the_shift(prev: WindowResult, window: Window, limits, options: BilevelOptions, factors, reason: str):
+    """The step solved again from the durations of its shifted fallback (durations at which a trajectory inside
+    every bound exists: those pieces), when the SQP failed from the warm start (the previous durations and (3.55)
+    for the new piece, which a constrained start can make infeasible); the fallback itself if that fails too.
+    Fallback steps of seeded walks: 3 of 47 → 0 (50 waypoints, seed 0), 3 → 2 and 4 of 97 → 2 (50 and 100, seed 1)."""
+    shift = shifted_fallback(prev, window, limits, options, factors, reason)
+    try:
+        r = solve_window(window, limits, dataclasses.replace(options, timeout_s=min(options.timeout_s, RETRY_TIMEOUT_S)),
+                         factors, shift.dt)
+    except InfeasibleWindow:
+        return shift
+    if r.fallback:
+        return shift if shift.duration <= r.duration else r
+    r.notes.insert(0, f"solved from the shifted fallback's durations ({reason})")
+    return dataclasses.replace(r, iterations=r.iterations + shift.iterations,
+                               solve_time_s=r.solve_time_s + shift.solve_time_s)
+
+
 def receding_steps(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
                    dt0=None, min_first_duration: float = 0.0, horizon: int | None = None):
     """Waypoint horizon N_w (§3.7.3) one step at a time: N − N_w + 1 steps over N_w pieces each, the last waypoint
@@ -217,10 +240,11 @@ def receding_steps(window: Window, limits, options: BilevelOptions, factors: dic
         except InfeasibleWindow as exc:
             if prev is None:
                 raise
-            r = shifted_fallback(prev, sub, limits, options, factors, f"step failed ({exc})")
-        if r.fallback and prev is not None:
-            alt = shifted_fallback(prev, sub, limits, options, factors, "SQP fallback slower than the shift")
-            r = alt if alt.duration < r.duration else r
+            r = _from_the_shift(prev, sub, limits, options, factors, f"step failed ({exc})")
+        else:
+            if r.fallback and prev is not None:
+                alt = _from_the_shift(prev, sub, limits, options, factors, "SQP fallback slower than the shift")
+                r = alt if alt.duration < r.duration else r
         last = s == N - Nw
         yield RecedingStep(s, r, Nw if last else 1, last)
         state = r.end_state(0, L)

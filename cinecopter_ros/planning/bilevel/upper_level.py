@@ -240,8 +240,13 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
         gs, Js = gf * dt, vals.jac * dt[None, :]
         y, t, lam = _trust_region_step(gs, B, vals, Js, rho, dt, eps_dt, F, mu_pen)
         if y is None:
-            status = "QP sub-problem failed"
-            break
+            # OSQP's failures here are numerical (a poorly conditioned elastic QP far from the solution): a smaller
+            # trust region is a better-conditioned QP (found on a 50-waypoint walk's constrained-start windows)
+            rho *= 0.25
+            if rho < 1e-6:
+                status = "QP sub-problem failed"
+                break
+            continue
         # Converged: a negligible step, or a negligible predicted gain on a (nearly) feasible point (there the
         # line search would only chase rounding, the Maratos effect of a linear objective).
         if np.max(np.abs(y)) <= tol_step or (abs(gs @ y) / F <= TOL_GAIN and viol <= NEAR_FEASIBLE and t == 0.0):
