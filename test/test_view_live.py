@@ -20,7 +20,6 @@ BAG = ROOT / "bags" / "example1.mcap"
 
 
 @pytest.mark.graph  # starts DDS processes: not in scripts/test --fast
-@pytest.mark.realtime  # a bag played at twice its speed to a viewer that keeps up: run beside the others
 def test_live_view_streams_the_replayed_flight(tmp_path, ros_domain):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
