@@ -11,7 +11,7 @@
   Discovery announces faster than Fast DDS's defaults (5 initial announcements 0.1 s apart, then one every 3 s): 10
   initial ones, then one every 0.5 s. Nodes that start together (a graph's seven processes importing on two cores)
   often missed each other's first announcements and met only at the next periodic one: the last endpoint of a
-  starting graph was discovered 4.2-4.4 s after the start in most runs, 2.0-3.0 s with these settings (the same
+  starting graph was discovered 4.2-4.4 s after the start in most runs, 2.0-3.9 s with these settings (the same
   machine, side by side; docs/benchmarks.md). On loopback the extra announcements cost nothing measurable.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">

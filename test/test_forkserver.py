@@ -18,7 +18,7 @@ import pytest
 
 from conftest import wait_until
 
-from cinecopter_ros.cli.graph import NodeSpec, node_pid, start_forked, start_nodes, stop_nodes
+from cinecopter_ros.cli.graph import NodeSpec, _alive, node_pid, start_forked, start_nodes, stop_nodes
 from cinecopter_ros.nodes.forkserver import MODULE, own_command
 
 #: A stand-in node: reports what its process looks like, then exits with the code its parameters name, or waits.
@@ -106,10 +106,10 @@ def test_a_killed_child_is_reported_and_the_server_leaves_with_its_last_child(pr
     server = server.pop()
     os.killpg(pids["one"], signal.SIGKILL)
     assert wait_until(lambda: "killed by signal 9" in (probes / "one.log").read_text(), timeout=30)
-    assert not _zombie(server), "the server waits for its other child"
+    assert _alive(server), "the server waits for its other child"
     stopped = stop_nodes(probes, [spec for spec, _ in specs], timeout=10)
     assert stopped == {"one": False, "two": True}
-    assert wait_until(lambda: _zombie(server), timeout=30), "the server ends with its last child"
+    assert wait_until(lambda: not _alive(server), timeout=30), "the server ends with its last child"
     assert "exited with code" in (probes / "two.log").read_text() or "killed by signal" in (
         probes / "two.log").read_text()
 
@@ -160,11 +160,3 @@ def _cmdline(pid: int) -> bytes:
 
 def _parent(pid: int) -> int:
     return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
-
-
-def _zombie(pid: int) -> bool:
-    """Ended: gone, or a zombie its parent (this test's process) has not reaped yet."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except OSError:
-        return True

@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 from cinecopter_ros.nodes import forkserver
-from cinecopter_ros.nodes.segments import node_argv
+from cinecopter_ros.nodes.segments import node_argv, segment_argv
 from cinecopter_ros.paths import config_dir, run_dir
 from cinecopter_ros.ros.scheduling import SCHEDULING_ENV
 
@@ -146,10 +146,11 @@ def start_forked(rundir: Path, members: list[tuple[NodeSpec, list[str]]], env: d
 
     cmd = [sys.executable, "-m", forkserver.MODULE]
     for spec, ros_args in members:
-        cmd += ["--node", spec.name, spec.module, str(config_dir() / spec.params), *ros_args]
-    with open(rundir / "forkserver.log", "ab") if rundir.is_dir() else open(os.devnull, "wb") as log:
+        cmd += segment_argv(spec.name, spec.module, str(config_dir() / spec.params), ros_args)
+    node_env = _node_env(rundir, env)
+    with open(rundir / "forkserver.log", "ab") as log:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, stdin=subprocess.DEVNULL,
-                                env=_node_env(rundir, env), start_new_session=True, cwd=rundir)
+                                env=node_env, start_new_session=True, cwd=rundir)
     pids: dict[str, int] = {}
     names = {spec.name for spec, _ in members}
     deadline = time.monotonic() + FORKSERVER_TIMEOUT_S
@@ -201,7 +202,7 @@ def start_composed(rundir: Path, members: list[tuple[NodeSpec, list[str]]], env:
     for spec, ros_args in members:
         if spec.extra_args:
             raise ValueError(f"{spec.name}: module arguments {spec.extra_args} cannot be composed")
-        cmd += ["--node", spec.name, spec.module, str(config_dir() / spec.params), *ros_args]
+        cmd += segment_argv(spec.name, spec.module, str(config_dir() / spec.params), ros_args)
     pid = _spawn(rundir, CONTAINER, cmd, env)
     for spec, _ in [(CONTAINER_SPEC, None), *members]:
         (rundir / f"{spec.name}.pid").write_text(f"{pid}\n")
@@ -226,7 +227,6 @@ def start_nodes(rundir: Path, nodes: list[tuple[NodeSpec, list[str]]], env: dict
     pids.update({spec.name: pid for spec, _ in rest if (pid := node_pid(rundir, spec)) is not None})
     fork = [(spec, a) for spec, a in rest if spec.name not in pids and not spec.extra_args]
     if len(fork) > 1 and forking(env):
-        rundir.mkdir(parents=True, exist_ok=True)
         pids.update(start_forked(rundir, fork, env))
     for spec, ros_args in nodes:
         if spec.name not in pids:

@@ -14,19 +14,27 @@ class Unreachable(RuntimeError):
     """The service, action or topic the command needs is not on the graph."""
 
 
-@contextlib.contextmanager
-def client_node(name: str = "cinecopter_cli"):
-    """The command's node, on the graph's own transport and discovery settings (ros/transport.py): with rmw's
+def open_client_node(name: str) -> Node:
+    """A command's node, on the graph's own transport and discovery settings (ros/transport.py): with rmw's
     defaults a command started beside a starting graph met its last node's endpoints 4.0-4.2 s after the start
-    in most runs, against 1.1-1.5 s (docs/benchmarks.md)."""
+    in most runs, against 1.1-1.5 s (docs/benchmarks.md). Close it with :func:`close_client_node`."""
     use_graph_transport()
     rclpy.init(args=[])
-    node = Node(name, start_parameter_services=False)
+    return Node(name, start_parameter_services=False)
+
+
+def close_client_node(node: Node) -> None:
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+@contextlib.contextmanager
+def client_node(name: str = "cinecopter_cli"):
+    node = open_client_node(name)
     try:
         yield node
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close_client_node(node)
 
 
 def call_service(node: Node, srv_type, name: str, request, timeout: float = 10.0):

@@ -38,14 +38,12 @@ def _sink(rec, args, blueprint) -> str:
 
 def run_live(args) -> int:
     import rclpy
-
-    from cinecopter_ros.ros.transport import use_graph_transport
     import rerun as rr
     from rclpy.executors import ExternalShutdownException
-
-    from cinecopter_ros.ros.cdr import decoder
     from rclpy.qos import QoSProfile
 
+    from cinecopter_ros.cli.rosclient import close_client_node, open_client_node
+    from cinecopter_ros.ros.cdr import decoder
     from cinecopter_ros.ros.qos import LATCHED, STREAM
     from cinecopter_ros.viz.rerun_live import LiveScene
 
@@ -56,9 +54,7 @@ def run_live(args) -> int:
     except Exception as exc:  # noqa: BLE001 - no viewer binary, a port taken...: say it, exit 1
         return fail(f"view --live: cannot open the rerun stream: {exc}", EXIT_INVALID)
     print(f"streaming the live graph to {where}", file=sys.stderr)
-    use_graph_transport()  # as every command's node (cli/rosclient.client_node)
-    rclpy.init(args=[])
-    node = rclpy.create_node("cinecopter_view_live", start_parameter_services=False)
+    node = open_client_node("cinecopter_view_live")
     bad: dict[str, int] = {}
     # a deep reader history absorbs bursts while rerun logging keeps this process busy (matching ignores depth)
     deep = QoSProfile(history=STREAM.history, depth=1000, reliability=STREAM.reliability,
@@ -103,8 +99,7 @@ def run_live(args) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close_client_node(node)
         rec.flush()
         rec.disconnect()
     if args.json:

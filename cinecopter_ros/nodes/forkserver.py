@@ -62,10 +62,12 @@ def _child(name: str, module: str, argv: list[str], rundir: Path) -> None:
         try:
             runpy.run_module(module, run_name="__main__", alter_sys=True)
             code = 0
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-            if not isinstance(exc.code, (int, type(None))):
+        except SystemExit as exc:  # what the interpreter makes of sys.exit(x): an int, None (0), else printed (1)
+            if exc.code is None or isinstance(exc.code, int):
+                code = exc.code or 0
+            else:
                 print(exc.code, file=sys.stderr)
+                code = 1
     except BaseException:  # noqa: BLE001 - the node's own traceback belongs in its log, as in its own interpreter
         traceback.print_exc()
     finally:

@@ -31,7 +31,11 @@ def parse_segments(argv: list[str]) -> list[tuple[str, str, str, list[str]]]:
     return out
 
 
+def segment_argv(name: str, module: str, params: str, ros_args: list[str]) -> list[str]:
+    """One ``--node`` segment: what :func:`parse_segments` reads back as (name, module, params, ros_args)."""
+    return [FLAG, name, module, params, *ros_args]
+
+
 def node_argv(name: str, params: str, ros_args: list[str]) -> list[str]:
     """The arguments after ``python -m MODULE`` that start node ``name`` in its own interpreter."""
     return ["--ros-args", "-r", f"__node:={name}", "--params-file", params, *ros_args]
-
