@@ -19,7 +19,9 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-pytestmark = pytest.mark.graph  # starts DDS processes: not in scripts/test --fast
+# DDS processes (not in scripts/test --fast) that mostly wait on the wall clock for discovery, paced publishers and
+# flushes (0.2 of a core in all): scripts/test runs them beside the lockstep flights
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable

@@ -22,7 +22,9 @@ from cinecopter_ros.ros.flightplan_msgs import plan_to_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.trajectory_msgs import trajectory_to_msg
 
-pytestmark = pytest.mark.graph  # starts DDS processes: not in scripts/test --fast
+# DDS processes (not in scripts/test --fast) that mostly wait on the wall clock for discovery and paced references
+# (0.4 of a core in all): scripts/test runs them beside the lockstep flights
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 
 ROOT = Path(__file__).resolve().parents[1]
 NODE = "cinecopter_ros.nodes.camera_controller"

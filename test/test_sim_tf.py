@@ -108,6 +108,7 @@ def _node(start_node, name, module, *extra):
 
 
 @pytest.mark.graph
+@pytest.mark.realtime  # waits on the wall clock for discovery more than it computes (0.6 of a core)
 def test_simulator_publishes_tf_and_latched_tf_static_and_the_recorder_records_them(start_node, ros_client,
                                                                                     tmp_path):
     from tf2_msgs.msg import TFMessage
