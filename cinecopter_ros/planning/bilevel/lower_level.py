@@ -75,14 +75,29 @@ class _KKTHead:
         self.data = [P.data, E.data, E.data]
 
     def with_rows(self, GA, delta: float):
-        G = GA.tocoo()
-        na, off = GA.shape[0], self.nx + self.m
+        """``GA``: the active rows as (row, col, data, count) triplets (``_csr_rows``)."""
+        g_row, g_col, g_data, na = GA
+        off = self.nx + self.m
         diag = off + np.arange(na)
         n = off + na
-        rows = np.concatenate(self.rows + [G.col, off + G.row, diag])
-        cols = np.concatenate(self.cols + [off + G.row, G.col, diag])
-        data = np.concatenate(self.data + [G.data, G.data, np.full(na, delta)])
+        rows = np.concatenate(self.rows + [g_col, off + g_row, diag])
+        cols = np.concatenate(self.cols + [off + g_row, g_col, diag])
+        data = np.concatenate(self.data + [g_data, g_data, np.full(na, delta)])
         return sp.csc_matrix((data, (rows, cols)), shape=(n, n))
+
+
+def _csr_rows(M, rows):
+    """Rows ``rows`` of the CSR matrix M as triplets (row in the selection, col, data, row count): the KKT matrix is
+    assembled from triplets, and scipy's row indexing built a matrix only to be taken apart again."""
+    starts, lengths = M.indptr[rows], M.indptr[rows + 1] - M.indptr[rows]
+    local = np.repeat(np.arange(rows.size), lengths)
+    idx = np.arange(local.size) - np.repeat(np.cumsum(lengths) - lengths, lengths) + np.repeat(starts, lengths)
+    return local, M.indices[idx], M.data[idx], rows.size
+
+
+def _scale_rows(M, sigma):
+    """diag(σ) M for a CSR matrix M, on its data."""
+    return sp.csr_matrix((M.data * np.repeat(sigma, np.diff(M.indptr)), M.indices, M.indptr), shape=M.shape)
 
 
 def _block(piece: int, axis: int, n: int) -> slice:
@@ -275,8 +290,8 @@ class LowerLevel:
                                       cat(expo, float), scalars)
         return self._piece_index[key]
 
-    def _sum(self, terms, dt, shape, deriv: int | None = None):
-        """Σ Δt_p^e M (deriv None) or its derivative with respect to Δt_deriv; returns (matrix or vector, scalar)."""
+    def _coefficients(self, terms, dt, deriv: int | None = None):
+        """Entry values of Σ Δt_p^e M (deriv None) or of its derivative with respect to Δt_deriv, and the scalar."""
         rows, cols, data, piece, expo, scalars = self._flat(terms)
         dtp = dt[piece] if piece.size else np.zeros(0)
         if deriv is None:
@@ -285,17 +300,41 @@ class LowerLevel:
         else:
             coef = np.where(piece == deriv, expo * dtp ** (expo - 1.0), 0.0)
             scalar = sum(e * dt[p] ** (e - 1) * v for p, e, v in scalars if p == deriv)
-        vals = data * coef
+        return data * coef, scalar
+
+    def _csr_pattern(self, terms, shape):
+        """The CSR structure of a term list's sum, fixed whatever Δt, and where each entry adds into it: summing
+        the entries with a bincount then costs no sort (scipy's COO conversion sorted them on every call, a third
+        of a horizon step)."""
+        key = ("csr", id(terms))
+        if key not in self._piece_index:
+            rows, cols = self._flat(terms)[:2]
+            uniq, where = np.unique(rows * shape[1] + cols, return_inverse=True)
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // shape[1], minlength=shape[0]))])
+            self._piece_index[key] = (where, uniq % shape[1], indptr)
+        return self._piece_index[key]
+
+    def _sum(self, terms, dt, shape, deriv: int | None = None):
+        """Σ Δt_p^e M (deriv None) or its derivative with respect to Δt_deriv; returns (matrix or vector, scalar)."""
+        vals, scalar = self._coefficients(terms, dt, deriv)
         if len(shape) == 2:
-            return sp.csr_matrix((vals, (rows, cols)), shape=shape), scalar
-        return np.bincount(cols, weights=vals, minlength=shape[0]), scalar
+            where, indices, indptr = self._csr_pattern(terms, shape)
+            data = np.bincount(where, weights=vals, minlength=indices.size)
+            return sp.csr_matrix((data, indices, indptr), shape=shape), scalar
+        return np.bincount(self._flat(terms)[1], weights=vals, minlength=shape[0]), scalar
+
+    def _derivative_product(self, terms, dt, k: int, x, n_rows: int):
+        """(∂M/∂Δt_k) x without building ∂M/∂Δt_k: only piece k's entries depend on Δt_k."""
+        rows, cols = self._flat(terms)[:2]
+        vals, _ = self._coefficients(terms, dt, k)
+        return np.bincount(rows, weights=vals * x[cols], minlength=n_rows)
 
     def _scales(self, dt, P=None):
         """Frozen scalings (objective s, equality rows σ): they do not change x*, so the sensitivities computed
         with them held constant are exact; they only keep the KKT matrix well conditioned. ``P``: the QP's 2H at dt,
         if already built."""
-        H = self._sum(self.cost_terms, dt, (self.nx, self.nx))[0] if P is None else 0.5 * P
-        s = 1.0 / max(float(abs(H).max()), 1e-300)
+        P = 2.0 * self._sum(self.cost_terms, dt, (self.nx, self.nx))[0] if P is None else P
+        s = 1.0 / max(0.5 * float(np.abs(P.data).max(initial=0.0)), 1e-300)
         sigma = np.ones(self.m_eq)
         for r in range(self.m_eq):
             if self.eq_order[r] > 0:
@@ -317,7 +356,7 @@ class LowerLevel:
             raise LowerLevelError(f"durations must be {self.N} positive numbers, got {dt}")
         P, q, E, e, u = self.qp_matrices(dt)
         s, sigma = self._scales(dt, P)
-        Ps, qs, Es, es = s * P, s * q, sp.diags(sigma) @ E, sigma * e
+        Ps, qs, Es, es = s * P, s * q, _scale_rows(E, sigma), sigma * e
         notes, calls = [], 0
         if self.o.lower_solver != "osqp":
             sol = self._active_set(Ps, qs, Es, es, self._active, rounds=10)
@@ -371,7 +410,7 @@ class LowerLevel:
         tol_p = 1e-8 * (1.0 + np.abs(self.h))  # metres: far below the verifier's tolerance
         head = _KKTHead(Ps, Es)
         for _ in range(rounds):
-            GA = self.G[active]
+            GA = _csr_rows(self.G, active)
             # −δI on the active block keeps K invertible if two active rows are (nearly) dependent.
             # (SuperLU: dense LAPACK was slower here, its threads competing on a loaded machine.)
             rhs = np.concatenate([-qs, es, self.h[active]])
@@ -415,13 +454,15 @@ class LowerLevel:
         s, sigma = sol._scales
         nA = sol.active.size
         R = np.zeros((self.nx + self.m_eq + nA, self.N))
+        er, ec = self._flat(self.eq_terms)[:2]
+        slam = sigma * sol.lam
         for k in range(self.N):
-            dP, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx), deriv=k)
+            dPx = 2.0 * self._derivative_product(self.cost_terms, dt, k, sol.x, self.nx)
             dq, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
-            dE, _ = self._sum(self.eq_terms, dt, (self.m_eq, self.nx), deriv=k)
-            dEs = sp.diags(sigma) @ dE
-            R[:self.nx, k] = -(s * 2.0 * (dP @ sol.x) + s * dq + dEs.T @ sol.lam)
-            R[self.nx:self.nx + self.m_eq, k] = -(dEs @ sol.x)
+            dE, _ = self._coefficients(self.eq_terms, dt, k)
+            dEs_lam = np.bincount(ec, weights=dE * slam[er], minlength=self.nx)  # (Σ dE)ᵀ σλ
+            R[:self.nx, k] = -(s * dPx + s * dq + dEs_lam)
+            R[self.nx:self.nx + self.m_eq, k] = -sigma * np.bincount(er, weights=dE * sol.x[ec], minlength=self.m_eq)
         dz = sol._lu.solve(R)
         return dz[:self.nx]
 
@@ -431,9 +472,9 @@ class LowerLevel:
         s, sigma = sol._scales
         g = np.zeros(self.N)
         for k in range(self.N):
-            dH, _ = self._sum(self.cost_terms, dt, (self.nx, self.nx), deriv=k)
+            dHx = self._derivative_product(self.cost_terms, dt, k, sol.x, self.nx)
             df, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
             _, du = self._sum(self.const_terms, dt, (self.nx,), deriv=k)
-            dE, _ = self._sum(self.eq_terms, dt, (self.m_eq, self.nx), deriv=k)
-            g[k] = sol.x @ (dH @ sol.x) + df @ sol.x + du + (sol.lam @ ((sp.diags(sigma) @ dE) @ sol.x)) / s
+            dEx = self._derivative_product(self.eq_terms, dt, k, sol.x, self.m_eq)
+            g[k] = sol.x @ dHx + df @ sol.x + du + (sol.lam @ (sigma * dEx)) / s
         return g
