@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
+from mcap_ros2_support_fast import DecoderFactory
 
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 
@@ -23,8 +23,10 @@ TOPICS = ("/mission/flat_setpoint", "/drone/odom", "/drone/ground_truth", "/diag
 def read_messages(path: str | Path, wanted) -> list[tuple[str, object]]:
     """(topic, decoded message) of the topics ``wanted(topic)`` accepts, in log-time order: one pass over the bag
     that :func:`read_flight` and :func:`flown_camera_summary` can share. The other topics are never decoded:
-    mcap-ros2 decodes in pure Python, and /tf, /clock, /rosout and the rest are most of a flight's bag. A name test
-    rather than a topic list, since the subjects' topics are known only by their shape."""
+    /tf, /clock, /rosout and the rest are most of a flight's bag. A name test rather than a topic list, since the
+    subjects' topics are known only by their shape. The decoder is mcap-ros2-support-fast's, which compiles a decoder
+    per schema: the summary of a real-time flight of benchmark2 in 0.96 s against 1.65 s with mcap-ros2's, the same
+    figures (the tests read the bags with mcap-ros2, an independent reader)."""
     factory, out = DecoderFactory(), []
     with open(path, "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
@@ -107,7 +109,7 @@ def _stats(errors: np.ndarray, name: str) -> dict:
 
 
 def flight_summary(path: str | Path) -> dict:
-    # one pass over the bag for both halves: mcap-ros2 decodes in pure Python, seconds for a long flight
+    # one pass over the bag for both halves: decoding is most of a summary's time
     messages = read_messages(path, lambda topic: topic in TOPICS or _camera_summary_topic(topic))
     data = read_flight(path, messages)
     sp, odom, truth = data["setpoints"], data["odom"], data["ground_truth"]

@@ -230,7 +230,7 @@ def _read_rows(path: Path, start_ns: int, topics: list) -> _Rows:
     """One pass over ``topics`` in log-time order; FlightBagError for corrupt data."""
     from mcap.exceptions import McapError
     from mcap.reader import SeekingReader
-    from mcap_ros2.decoder import DecoderFactory
+    from mcap_ros2_support_fast import DecoderFactory, McapROS2DecodeError
 
     rows = _Rows(start_ns)
     try:
@@ -238,7 +238,8 @@ def _read_rows(path: Path, start_ns: int, topics: list) -> _Rows:
             reader = SeekingReader(f, decoder_factories=[DecoderFactory()])
             for _schema, channel, message, msg in reader.iter_decoded_messages(topics=topics, log_time_order=True):
                 rows.add(channel.topic, message, msg)
-    except (McapError, EOFError, ValueError, KeyError, IndexError, struct.error, RuntimeError, _ZstdError) as exc:
+    except (McapError, McapROS2DecodeError, EOFError, ValueError, KeyError, IndexError, struct.error, RuntimeError,
+            _ZstdError) as exc:
         # RuntimeError: lz4's error for a damaged frame
         raise FlightBagError(f"{path}: corrupt data ({type(exc).__name__}: {exc}); "
                              f"try 'cinecopter bag recover {path} OUT.mcap'") from None
