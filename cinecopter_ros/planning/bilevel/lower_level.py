@@ -323,11 +323,13 @@ class LowerLevel:
             return sp.csr_matrix((data, indices, indptr), shape=shape), scalar
         return np.bincount(self._flat(terms)[1], weights=vals, minlength=shape[0]), scalar
 
-    def _derivative_product(self, terms, dt, k: int, x, n_rows: int):
-        """(∂M/∂Δt_k) x without building ∂M/∂Δt_k: only piece k's entries depend on Δt_k."""
+    def _derivative_product(self, terms, dt, k: int, x, n_out: int, transposed: bool = False):
+        """(∂M/∂Δt_k) x, or (∂M/∂Δt_k)ᵀ x, without building ∂M/∂Δt_k (only piece k's entries depend on Δt_k)."""
         rows, cols = self._flat(terms)[:2]
+        if transposed:
+            rows, cols = cols, rows
         vals, _ = self._coefficients(terms, dt, k)
-        return np.bincount(rows, weights=vals * x[cols], minlength=n_rows)
+        return np.bincount(rows, weights=vals * x[cols], minlength=n_out)
 
     def _scales(self, dt, P=None):
         """Frozen scalings (objective s, equality rows σ): they do not change x*, so the sensitivities computed
@@ -454,15 +456,13 @@ class LowerLevel:
         s, sigma = sol._scales
         nA = sol.active.size
         R = np.zeros((self.nx + self.m_eq + nA, self.N))
-        er, ec = self._flat(self.eq_terms)[:2]
-        slam = sigma * sol.lam
         for k in range(self.N):
             dPx = 2.0 * self._derivative_product(self.cost_terms, dt, k, sol.x, self.nx)
             dq, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
-            dE, _ = self._coefficients(self.eq_terms, dt, k)
-            dEs_lam = np.bincount(ec, weights=dE * slam[er], minlength=self.nx)  # (Σ dE)ᵀ σλ
-            R[:self.nx, k] = -(s * dPx + s * dq + dEs_lam)
-            R[self.nx:self.nx + self.m_eq, k] = -sigma * np.bincount(er, weights=dE * sol.x[ec], minlength=self.m_eq)
+            dEt_lam = self._derivative_product(self.eq_terms, dt, k, sigma * sol.lam, self.nx, transposed=True)
+            R[:self.nx, k] = -(s * dPx + s * dq + dEt_lam)
+            dEx = self._derivative_product(self.eq_terms, dt, k, sol.x, self.m_eq)
+            R[self.nx:self.nx + self.m_eq, k] = -sigma * dEx
         dz = sol._lu.solve(R)
         return dz[:self.nx]
 
