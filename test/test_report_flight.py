@@ -140,3 +140,33 @@ def test_report_cli_default_dir_and_bad_bags(report_cli, tmp_path, capsys):
     bad.write_bytes(b"not an mcap file at all" * 10)
     assert main(["report", str(bad)]) == 1
     assert "not an MCAP file" in capsys.readouterr().err
+
+
+def _fields(value):
+    """A decoded message as plain data (field name -> value, sequences as lists), whichever decoder made it."""
+    if hasattr(value, "__slots__") and not isinstance(value, (str, bytes)):
+        return {name: _fields(getattr(value, name)) for name in value.__slots__}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_fields(v) for v in value]
+    if isinstance(value, memoryview):  # mcap-ros2's primitive arrays
+        return value.tolist()
+    if isinstance(value, (bytes, bytearray)):
+        return list(value)
+    return value
+
+
+def test_the_products_bag_decoder_reads_what_the_independent_reader_reads():
+    """Summaries and reports decode with mcap-ros2-support-fast; every message of the recorded flight, on every
+    topic, decodes to the same fields and values with mcap-ros2 (NaN equal to NaN)."""
+    from mcap_ros2_support_fast import DecoderFactory as ProductDecoders
+
+    ours, reference, topics = ProductDecoders(), DecoderFactory(), set()
+    with open(BAG, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            a = ours.decoder_for(channel.message_encoding, schema)(message.data)
+            b = reference.decoder_for(channel.message_encoding, schema)(message.data)
+            fa, fb = _fields(a), _fields(b)
+            if fa != fb:  # NaN fields compare unequal to themselves: compare them as text
+                assert repr(fa) == repr(fb), (channel.topic, fa, fb)
+            topics.add(channel.topic)
+    assert {"/mission/flat_setpoint", "/drone/odom", "/camera/pose", "/diagnostics"} <= topics, topics
