@@ -144,7 +144,7 @@ def test_report_cli_default_dir_and_bad_bags(report_cli, tmp_path, capsys):
 
 def _fields(value):
     """A decoded message as plain data (field name -> value, sequences as lists), whichever decoder made it."""
-    if hasattr(value, "__slots__") and not isinstance(value, (str, bytes)):
+    if hasattr(value, "__slots__"):
         return {name: _fields(getattr(value, name)) for name in value.__slots__}
     if isinstance(value, (list, tuple, np.ndarray)):
         return [_fields(v) for v in value]

@@ -95,6 +95,14 @@ def _csr_rows(M, rows):
     return local, M.indices[idx], M.data[idx], rows.size
 
 
+def _product(entries, x, n_out: int, transposed: bool = False):
+    """M x, or Mᵀ x, for M given by its (rows, cols, values) entries (duplicates add up)."""
+    rows, cols, vals = entries
+    if transposed:
+        rows, cols = cols, rows
+    return np.bincount(rows, weights=vals * x[cols], minlength=n_out)
+
+
 def _scale_rows(M, sigma):
     """diag(σ) M for a CSR matrix M, on its data."""
     return sp.csr_matrix((M.data * np.repeat(sigma, np.diff(M.indptr)), M.indices, M.indptr), shape=M.shape)
@@ -323,19 +331,15 @@ class LowerLevel:
             return sp.csr_matrix((data, indices, indptr), shape=shape), scalar
         return np.bincount(self._flat(terms)[1], weights=vals, minlength=shape[0]), scalar
 
-    def _derivative_product(self, terms, dt, k: int, x, n_out: int, transposed: bool = False):
-        """(∂M/∂Δt_k) x, or (∂M/∂Δt_k)ᵀ x, without building ∂M/∂Δt_k (only piece k's entries depend on Δt_k)."""
+    def _derivative_entries(self, terms, dt, k: int):
+        """∂M/∂Δt_k as (rows, cols, values) entries, never built as a matrix: it is only multiplied by vectors
+        (:func:`_product`)."""
         rows, cols = self._flat(terms)[:2]
-        if transposed:
-            rows, cols = cols, rows
-        vals, _ = self._coefficients(terms, dt, k)
-        return np.bincount(rows, weights=vals * x[cols], minlength=n_out)
+        return rows, cols, self._coefficients(terms, dt, k)[0]
 
-    def _scales(self, dt, P=None):
+    def _scales(self, dt, P):
         """Frozen scalings (objective s, equality rows σ): they do not change x*, so the sensitivities computed
-        with them held constant are exact; they only keep the KKT matrix well conditioned. ``P``: the QP's 2H at dt,
-        if already built."""
-        P = 2.0 * self._sum(self.cost_terms, dt, (self.nx, self.nx))[0] if P is None else P
+        with them held constant are exact; they only keep the KKT matrix well conditioned. ``P``: the QP's 2H at dt."""
         s = 1.0 / max(0.5 * float(np.abs(P.data).max(initial=0.0)), 1e-300)
         sigma = np.ones(self.m_eq)
         for r in range(self.m_eq):
@@ -457,12 +461,11 @@ class LowerLevel:
         nA = sol.active.size
         R = np.zeros((self.nx + self.m_eq + nA, self.N))
         for k in range(self.N):
-            dPx = 2.0 * self._derivative_product(self.cost_terms, dt, k, sol.x, self.nx)
+            dH, dE = self._derivative_entries(self.cost_terms, dt, k), self._derivative_entries(self.eq_terms, dt, k)
             dq, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
-            dEt_lam = self._derivative_product(self.eq_terms, dt, k, sigma * sol.lam, self.nx, transposed=True)
-            R[:self.nx, k] = -(s * dPx + s * dq + dEt_lam)
-            dEx = self._derivative_product(self.eq_terms, dt, k, sol.x, self.m_eq)
-            R[self.nx:self.nx + self.m_eq, k] = -sigma * dEx
+            dEt_lam = _product(dE, sigma * sol.lam, self.nx, transposed=True)
+            R[:self.nx, k] = -(s * 2.0 * _product(dH, sol.x, self.nx) + s * dq + dEt_lam)
+            R[self.nx:self.nx + self.m_eq, k] = -sigma * _product(dE, sol.x, self.m_eq)
         dz = sol._lu.solve(R)
         return dz[:self.nx]
 
@@ -472,9 +475,9 @@ class LowerLevel:
         s, sigma = sol._scales
         g = np.zeros(self.N)
         for k in range(self.N):
-            dHx = self._derivative_product(self.cost_terms, dt, k, sol.x, self.nx)
+            dHx = _product(self._derivative_entries(self.cost_terms, dt, k), sol.x, self.nx)
             df, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
             _, du = self._sum(self.const_terms, dt, (self.nx,), deriv=k)
-            dEx = self._derivative_product(self.eq_terms, dt, k, sol.x, self.m_eq)
+            dEx = _product(self._derivative_entries(self.eq_terms, dt, k), sol.x, self.m_eq)
             g[k] = sol.x @ dHx + df @ sol.x + du + (sol.lam @ (sigma * dEx)) / s
         return g

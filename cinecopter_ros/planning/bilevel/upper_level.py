@@ -240,8 +240,9 @@ def solve_durations(lower: LowerLevel, cons: CheckpointConstraints, dt0, variant
         gs, Js = gf * dt, vals.jac * dt[None, :]
         y, t, lam = _trust_region_step(gs, B, vals, Js, rho, dt, eps_dt, F, mu_pen)
         if y is None:
-            # OSQP's failures here are numerical (a poorly conditioned elastic QP far from the solution): a smaller
-            # trust region is a better-conditioned QP (found on a 50-waypoint walk's constrained-start windows)
+            # The QP solvers' failures here (qpOASES, then OSQP) are numerical, a poorly conditioned elastic QP far
+            # from the solution: a smaller trust region is a better-conditioned QP (found on a 50-waypoint walk's
+            # constrained-start windows)
             rho *= 0.25
             if rho < 1e-6:
                 status = "QP sub-problem failed"
