@@ -218,6 +218,23 @@ def _moved_to_a_lock(data: dict, index: int) -> dict:
     return new
 
 
+def _spliced_amendment(data: dict, slow_from: int, moved: int, start, t: float, replaced, settings):
+    """The first update of an amendment (the legs from waypoint ``slow_from`` on at half speed, waypoint ``moved``
+    moved 3 m and made a lock) spliced at ``start``, at ``t`` on the ``replaced`` trajectory: its iterations, None if
+    refused or fallen back. Asserts that it continues the replaced trajectory in p, v, a, j."""
+    from cinecopter_ros.flightplan.api import validate_data
+
+    new = _moved_to_a_lock(data, moved)
+    for w in new["waypoints"][slow_from:]:
+        w["segment"]["speed"] = round(max(w["segment"]["speed"] / 2, 0.5), 2)
+    first = next(plan_stream("bspline", validate_data(new).prepared, settings, start))
+    if first.trajectory is None or first.fallback:
+        return None
+    got, want = first.trajectory.derivatives(t, 4), replaced.derivatives(t, 4)
+    assert np.all(np.abs(got - want) <= 1e-6 * (1 + np.abs(want))), (t, got, want)
+    return first.iterations
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [6, 7])
 def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
@@ -226,7 +243,6 @@ def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
     speed from 5 after, a waypoint 8 after moved 3 m and made a lock). Its first window starts from the pieces of
     the publication flown (committed, then provisional at rest): planned and verified, no fallback, and continuous
     in p, v, a, j with the trajectory it replaces."""
-    from cinecopter_ros.flightplan.api import validate_data
     from cinecopter_ros.planning.random_walk import walk_data
 
     data = walk_data(26, seed)
@@ -235,18 +251,11 @@ def test_splices_at_waypoint_passages_of_a_streamed_flight_are_planned(seed):
     for base, t, start in _splice_starts(data, settings):
         if start.leg + 8 >= len(data["waypoints"]):
             continue
-        new = _moved_to_a_lock(data, start.leg + 7)
-        for w in new["waypoints"][start.leg + 4:]:
-            w["segment"]["speed"] = round(max(w["segment"]["speed"] / 2, 0.5), 2)
-        first = next(plan_stream("bspline", validate_data(new).prepared, settings, start))
+        it = _spliced_amendment(data, start.leg + 4, start.leg + 7, start, t, base.trajectory, settings)
         tried += 1
-        if first.trajectory is None or first.fallback:
-            continue
-        planned += 1
-        iterations.append(first.iterations)
-        got = first.trajectory.derivatives(t, 4)
-        want = base.trajectory.derivatives(t, 4)
-        assert np.all(np.abs(got - want) <= 1e-6 * (1 + np.abs(want))), (got, want)
+        if it is not None:
+            planned += 1
+            iterations.append(it)
     print(f"\nseed {seed}: {planned}/{tried} splices planned, iterations {iterations}")
     # one window may hit the solver's wall-time limit on a loaded machine (its feasible fallback is then flown)
     assert tried >= 4 and planned >= tried - 1
@@ -275,3 +284,33 @@ def test_a_splice_whose_window_holds_the_moved_waypoint_starts_from_the_pieces_t
     print(f"\nseed {seed}: {planned}/{tried} splices planned, iterations {iterations}")
     assert tried >= 7 and planned >= tried - 1  # one of seed 6's is refused as infeasible from any guess tried
     assert np.median(iterations) < 150 and max(iterations) < 400
+
+
+@pytest.mark.slow
+def test_splices_at_sphere_edges_keep_their_legs_whole_corridor():
+    """The live-flight test's amendment (the legs from four waypoints on at half speed, the waypoint seven on moved
+    3 m) on a 26-waypoint walk, spliced at passages one to two legs before the slowed legs. Each splice starts at
+    a sphere's edge or near it, off the next leg's axis (0.77 m of 1.07 m at waypoint 6): with the partial leg's
+    corridor narrowed around start → waypoint, even the replaced trajectory's own piece did not fit it, the guess
+    braked 12.7 m out of it and 6 of these 29 splices were refused (a live-amendment graph test failed so). The
+    leg keeps its whole corridor now, and a replaced piece is a guess only within the amended leg's speed."""
+    from cinecopter_ros.flightplan.api import validate_data
+    from cinecopter_ros.planning.random_walk import walk_data
+
+    data = walk_data(26, 5)
+    settings = PlannerSettings(horizon=3)
+    final = list(plan_stream("bspline", validate_data(data).prepared, settings))[-1].trajectory
+    tried, planned, iterations = 0, 0, []
+    for passage in range(2, 17):
+        t = min(p.t0 for p in final.pieces if p.segment == passage + 1)
+        start = StartState.on(final, t)
+        for towards in (passage - 1, passage - 2):
+            if towards < 1:
+                continue
+            it = _spliced_amendment(data, towards + 5, towards + 8, start, t, final, settings)
+            tried += 1
+            if it is not None:
+                planned += 1
+                iterations.append(it)
+    print(f"\n{planned}/{tried} splices planned, iterations {iterations}")
+    assert tried == 29 and planned == tried

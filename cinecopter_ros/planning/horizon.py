@@ -69,6 +69,16 @@ def _ending_at_rest(P_c: list, d_c: list, gamma, end, speed: float, lim: Limits,
     return P_c[:-1] + [P_b], d_c[:-1] + [d_b]
 
 
+def _next_piece(P_prev, d_prev, w_prev, w_next, speed: float, lim: Limits, k: int, n: int, L: int):
+    """The guess's piece for the leg after ``P_prev``: rest-to-rest when that piece ends at rest on ``w_prev`` (the
+    previous window's stop), else a brake to rest on ``w_next`` from the state where it ends (a splice's guess cut
+    where the amendment changed a leg), so that the guess stays continuous."""
+    if np.allclose(np.asarray(P_prev)[:, -(L + 1):], np.asarray(w_prev, dtype=float)[:, None], atol=1e-9):
+        return rest_to_rest_piece(w_prev, w_next, speed, lim, k, n, L)
+    gamma = np.asarray(end_derivatives(P_prev, d_prev, k, L))
+    return brake_to_rest_piece(gamma[:, :L + 1], lim, speed, k, n, L, end=w_next)
+
+
 def horizon_steps(sub: SubProblem, types: tuple, options: BSplineOptions, horizon: int | None = None,
                   start_type: str = "stop", first_guess=None) -> Iterator[HorizonStep]:
     """The receding waypoint horizon over a sub-plan, one step at a time; ``types`` are those of waypoints 1..N.
@@ -96,9 +106,9 @@ def horizon_steps(sub: SubProblem, types: tuple, options: BSplineOptions, horizo
         guess = None
         if carry is not None:
             P_c, d_c = carry
-            while len(P_c) < m:  # the window moved by one leg: append a rest-to-rest piece for it
+            while len(P_c) < m:  # the window moved by one leg: append a piece for it
                 j = s + len(P_c)
-                P_new, d_new = rest_to_rest_piece(W[j], W[j + 1], float(sub.speeds[j]), lim, k, n, L)
+                P_new, d_new = _next_piece(P_c[-1], d_c[-1], W[j], W[j + 1], float(sub.speeds[j]), lim, k, n, L)
                 P_c, d_c = P_c + [P_new], d_c + [d_new]
             guess = _ending_at_rest(P_c[:m], d_c[:m], gamma, W[s + m], float(sub.speeds[s + m - 1]), lim, k, n, L)
         res: WindowResult = solve_window(layout, window, options, guess)

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..flightplan.prepared import PreparedPlan
 from .backends import plan_with
+from .initialization import time_scale_factor
 from .outcome import DENSE_KINDS, PlannerSettings
 from .trajectory import PolynomialPiece, Trajectory
 from .verifier import VerificationReport, cylinder_margin, verify_pieces
@@ -144,39 +145,29 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
 
 
 def _spliced_subproblem(sub, start: StartState, options, prepared):
-    """The sub-plan from the splice: the partial leg's corridor around start → waypoint ``leg``, radius reduced by
-    the start point's distance from the leg's axis (inside the original corridor); Γ_1 = the start state; the first
-    window's start point: a piece from the state to rest on waypoint ``leg`` (``brake_to_rest_piece``)."""
-    from .corridor import corridor_inequalities
+    """The sub-plan from the splice: its legs and corridors unchanged (the partial leg keeps its whole corridor, which
+    holds the start point: the replaced trajectory flew inside it), Γ_1 = the start state; the first window's start
+    point: the replaced pieces that still fit (``_following_guess``), else a piece from the state to rest on
+    waypoint ``leg`` (``brake_to_rest_piece``). A corridor narrowed around start → waypoint instead left no room for
+    the replaced piece itself (a splice at a sphere's edge: 0.30 m of 1.33 m), so the brake guess left it by 12.7 m
+    and the amendment was refused."""
     from .initialization import brake_to_rest_piece
 
-    W = np.array(sub.waypoints, dtype=float)
-    p = np.asarray(start.position, dtype=float)
-    w0, w1 = W[0], W[1]
-    u = (w1 - w0) / np.linalg.norm(w1 - w0)
-    rel = p - w0
-    offset = float(np.linalg.norm(rel - (rel @ u) * u))
-    radii = np.array(sub.corridor_radii, dtype=float)
-    radii[0] = radii[0] - offset
-    # Prism rows of the partial leg: the start cap and the lateral faces around start → waypoint, the end cap of
-    # the original leg (the reduced cylinder's own end cap, tilted, would poke out of the original one).
-    Lam, lam = corridor_inequalities(p, w1, radii[0], options.n_corr, sub.eps_corr)
-    Lam_o, lam_o = corridor_inequalities(w0, w1, sub.corridor_radii[0], options.n_corr, sub.eps_corr)
-    Lam[1], lam[1] = Lam_o[1], lam_o[1]
-    rows = ((Lam, lam),) + (None,) * (len(radii) - 1)
-    W[0] = p
+    W = np.asarray(sub.waypoints, dtype=float)
+    radius = float(sub.corridor_radii[0])
     gamma = start.gamma()
-    new = dataclasses.replace(sub, waypoints=W, gamma1=gamma, corridor_radii=radii, corridor_rows=rows)
+    new = dataclasses.replace(sub, gamma1=gamma)
     k, n, L = options.degree, options.n, options.continuity
-    axis = W[1] - p
-    ua = axis / np.linalg.norm(axis)
+    axis = W[1] - W[0]
+    length = float(np.linalg.norm(axis))
+    ua = axis / length
 
     def inside(P):
-        relp = P.T - p
+        relp = P.T - W[0]
         along = relp @ ua
         lat = np.linalg.norm(relp - np.outer(along, ua), axis=1)
-        return bool(np.all(lat <= 0.9 * radii[0]) and np.all(along >= -0.5 * sub.eps_corr)
-                    and np.all(along <= np.linalg.norm(axis) + 0.5 * sub.eps_corr))
+        return bool(np.all(lat <= 0.9 * radius) and np.all(along >= -0.5 * sub.eps_corr)
+                    and np.all(along <= length + 0.5 * sub.eps_corr))
 
     guess = _following_guess(start, k, n, new)
     if guess is not None:
@@ -200,22 +191,25 @@ def _following_guess(start: StartState, k: int, n: int, sub):
     out_P, out_d = [], []
     for j, p in enumerate(pieces):
         if p.degree != k or p.control_points.shape[0] != n + 1 or p.segment != start.leg + j \
-                or not _fits_leg(p.control_points, sub, j):
+                or not _fits_leg(p.control_points, p.knot_steps, k, sub, j):
             break
         out_P.append(p.control_points.T.copy())
         out_d.append(p.knot_steps.copy())
     return (out_P, out_d) if out_P else None
 
 
-def _fits_leg(P, sub, j: int) -> bool:
+def _fits_leg(P, dtau, k: int, sub, j: int) -> bool:
     """The control points P ((n+1, 3)) inside leg j's corridor of ``sub`` (its convex hull then is: the B-spline
-    piece too), up to the NLP's tolerances, and ending on waypoint j+1 (in its sphere)."""
+    piece too), up to the NLP's tolerances, ending on waypoint j+1 (in its sphere), and within the leg's speed and
+    the limits (an amendment may have lowered them: a piece at the old speed is no feasible guess)."""
     a, b = np.asarray(sub.waypoints[j], float), np.asarray(sub.waypoints[j + 1], float)
     if np.linalg.norm(b - a) < 1e-9:
         return False
     P = np.asarray(P, float)
     margin = cylinder_margin(P, a, b, float(sub.corridor_radii[j]), sub.eps_corr)
-    return bool(np.all(margin >= -1e-6) and np.linalg.norm(P[-1] - b) <= float(sub.sphere_radii[j + 1]) + 1e-6)
+    bounds = (float(sub.speeds[j]), sub.max_acceleration, sub.max_jerk, sub.max_snap)
+    return bool(np.all(margin >= -1e-6) and np.linalg.norm(P[-1] - b) <= float(sub.sphere_radii[j + 1]) + 1e-6
+                and time_scale_factor(P.T, dtau, k, bounds, headroom=0.0) <= 1.0 + 1e-6)
 
 
 def _bilevel_steps(prepared: PreparedPlan, settings: PlannerSettings, start: StartState | None, state: _State,
