@@ -124,7 +124,7 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
         sub, types = subproblem(prepared, a, b, options)
         start_type, first_guess = "stop", None
         if start is not None and a == start.leg - 1:
-            sub, first_guess = _spliced_subproblem(sub, start, options, prepared)
+            sub, first_guess = _spliced_subproblem(sub, start, options)
             start_type = "constrained"
         for step in horizon_steps(sub, types, options, horizon, start_type, first_guess):
             res = step.result
@@ -144,12 +144,12 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
             step.use_guess = cand.chosen is cand.alternative and cand.alternative is not None
 
 
-def _spliced_subproblem(sub, start: StartState, options, prepared):
+def _spliced_subproblem(sub, start: StartState, options):
     """The sub-plan from the splice: its legs and corridors unchanged (the partial leg keeps its whole corridor, which
     holds the start point: the replaced trajectory flew inside it), Γ_1 = the start state; the first window's start
     point: the replaced pieces that still fit (``_following_guess``), else a piece from the state to rest on
     waypoint ``leg`` (``brake_to_rest_piece``). A corridor narrowed around start → waypoint instead left no room for
-    the replaced piece itself (a splice at a sphere's edge: 0.30 m of 1.33 m), so the brake guess left it by 12.7 m
+    the replaced piece itself (a splice at a sphere's edge: 0.30 m of 1.07 m), so the brake guess left it by 12.7 m
     and the amendment was refused."""
     from .initialization import brake_to_rest_piece
 
