@@ -56,12 +56,16 @@ class HorizonResult:
         return all(s.solved for s in self.steps)
 
 
+def _at_rest_on(P, w, L: int) -> bool:
+    """The piece with control points P (3, n+1) ends at rest on w: its last L+1 control points are w (C^L stop)."""
+    return bool(np.allclose(np.asarray(P, dtype=float)[:, -(L + 1):], np.asarray(w, dtype=float)[:, None], atol=1e-9))
+
+
 def _ending_at_rest(P_c: list, d_c: list, gamma, end, speed: float, lim: Limits, k: int, n: int, L: int):
     """The guess with its last piece ending at rest on ``end``, as every window ends: a splice's guess taken from
     the trajectory flown passes that waypoint at speed, so its last piece is replaced by a brake to rest there
     from the state where it starts (``gamma`` for a one-piece window). A guess already at rest is kept."""
-    P = np.asarray(P_c[-1], dtype=float)
-    if np.allclose(P[:, -(L + 1):], np.asarray(end, dtype=float)[:, None], atol=1e-9):
+    if _at_rest_on(P_c[-1], end, L):
         return P_c, d_c
     if len(P_c) > 1:
         gamma = np.asarray(end_derivatives(P_c[-2], d_c[-2], k, L))
@@ -73,7 +77,7 @@ def _next_piece(P_prev, d_prev, w_prev, w_next, speed: float, lim: Limits, k: in
     """The guess's piece for the leg after ``P_prev``: rest-to-rest when that piece ends at rest on ``w_prev`` (the
     previous window's stop), else a brake to rest on ``w_next`` from the state where it ends (a splice's guess cut
     where the amendment changed a leg), so that the guess stays continuous."""
-    if np.allclose(np.asarray(P_prev)[:, -(L + 1):], np.asarray(w_prev, dtype=float)[:, None], atol=1e-9):
+    if _at_rest_on(P_prev, w_prev, L):
         return rest_to_rest_piece(w_prev, w_next, speed, lim, k, n, L)
     gamma = np.asarray(end_derivatives(P_prev, d_prev, k, L))
     return brake_to_rest_piece(gamma[:, :L + 1], lim, speed, k, n, L, end=w_next)

@@ -158,16 +158,9 @@ def _spliced_subproblem(sub, start: StartState, options):
     gamma = start.gamma()
     new = dataclasses.replace(sub, gamma1=gamma)
     k, n, L = options.degree, options.n, options.continuity
-    axis = W[1] - W[0]
-    length = float(np.linalg.norm(axis))
-    ua = axis / length
 
-    def inside(P):
-        relp = P.T - W[0]
-        along = relp @ ua
-        lat = np.linalg.norm(relp - np.outer(along, ua), axis=1)
-        return bool(np.all(lat <= 0.9 * radius) and np.all(along >= -0.5 * sub.eps_corr)
-                    and np.all(along <= length + 0.5 * sub.eps_corr))
+    def inside(P):  # with a tenth of the radius to spare for the solver
+        return bool(np.all(cylinder_margin(P.T, W[0], W[1], 0.9 * radius, 0.5 * sub.eps_corr) >= 0.0))
 
     guess = _following_guess(start, k, n, new)
     if guess is not None:

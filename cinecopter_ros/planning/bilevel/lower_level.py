@@ -460,10 +460,11 @@ class LowerLevel:
         s, sigma = sol._scales
         nA = sol.active.size
         R = np.zeros((self.nx + self.m_eq + nA, self.N))
+        slam = sigma * sol.lam
         for k in range(self.N):
             dH, dE = self._derivative_entries(self.cost_terms, dt, k), self._derivative_entries(self.eq_terms, dt, k)
             dq, _ = self._sum(self.lin_terms, dt, (self.nx,), deriv=k)
-            dEt_lam = _product(dE, sigma * sol.lam, self.nx, transposed=True)
+            dEt_lam = _product(dE, slam, self.nx, transposed=True)
             R[:self.nx, k] = -(s * 2.0 * _product(dH, sol.x, self.nx) + s * dq + dEt_lam)
             R[self.nx:self.nx + self.m_eq, k] = -sigma * _product(dE, sol.x, self.m_eq)
         dz = sol._lu.solve(R)
