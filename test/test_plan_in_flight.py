@@ -10,7 +10,7 @@ from cinecopter_ros.camera.track import camera_references
 from cinecopter_ros.flightplan.accepted import disagreement
 from cinecopter_ros.flightplan.api import parse_and_validate
 from cinecopter_ros.mission.amendment import splice_point
-from cinecopter_ros.mission.splice_timing import PUBLISH_MARGIN, MissionClock
+from cinecopter_ros.mission.splice_timing import PUBLISH_MARGIN, SPLICE_BUDGETS_S, MissionClock, splice_budget
 from cinecopter_ros.mission.updates import TrajectoryUpdate
 from cinecopter_ros.profiles import load_profile
 from cinecopter_ros.ros.flightplan_msgs import plan_from_msg, plan_to_msg
@@ -132,6 +132,16 @@ def test_mission_clock_extrapolates_at_the_measured_pace():
     earliest = clock.earliest_splice(101.0, latency_s=0.2)
     assert earliest == pytest.approx(15.0 + 5.0 * 2.0 * 0.2 + PUBLISH_MARGIN)
     assert clock.in_time(101.0, earliest) and not clock.in_time(101.0 + 0.5, earliest)
+    # at 5x real time the 2.0 + 0.3 - 0.15 s of trajectory time left are 0.43 s of wall time to plan in
+    assert clock.wall_left(101.0, earliest) == pytest.approx(0.43)
+    assert clock.wall_left(101.0 + 0.5, earliest) == 0.0
+
+
+def test_a_splices_solve_budget_covers_the_wall_time_left_from_a_few_limits():
+    assert splice_budget(0.11, 10.0) == SPLICE_BUDGETS_S[0]
+    assert splice_budget(0.0, 10.0) == SPLICE_BUDGETS_S[0]
+    assert splice_budget(0.6, 10.0) == 1.0 and splice_budget(1.0, 10.0) == 1.0
+    assert splice_budget(4.5, 10.0) == 10.0 and splice_budget(4.5, 3.0) == 3.0 and splice_budget(0.3, 0.4) == 0.4
 
 
 def test_a_splice_on_a_leg_whose_speed_drops_below_the_speed_flown_is_refused_by_name():

@@ -115,6 +115,34 @@ def test_splice_from_a_mid_leg_state_is_continuous_in_p_v_a_j(backend, continuit
         assert check_splice.dense_excess["corridor"] < 0.05
 
 
+@pytest.mark.parametrize("backend,module", [("bspline", "cinecopter_ros.planning.horizon"),
+                                             ("bilevel", "cinecopter_ros.planning.bilevel.solve")])
+def test_a_splices_first_window_gets_its_own_time_limit_and_the_later_windows_the_planners(backend, module,
+                                                                                           monkeypatch):
+    """A splice's first window is of use only until the drone reaches the splice: the planner node gives its
+    solves that time (``first_timeout_s``); every later window keeps the planner's own ``timeout_s``."""
+    import dataclasses
+    import importlib
+
+    prep = walk_plan(7, seed=5)
+    base = list(plan_stream(backend, prep, H3))[-1].trajectory
+    piece = base.pieces[2]
+    start = StartState.on(base, piece.t0 + 0.4 * (piece.t1 - piece.t0))
+    target = importlib.import_module(module)
+    solve_window, limits = target.solve_window, []
+
+    def recording(*args, **kwargs):
+        limits.append(next(a.timeout_s for a in args if hasattr(a, "timeout_s")))
+        return solve_window(*args, **kwargs)
+
+    monkeypatch.setattr(target, "solve_window", recording)
+    updates = plan_stream(backend, prep, dataclasses.replace(H3, first_timeout_s=0.731), start)
+    first = next(updates)
+    assert first.trajectory is not None and limits == [0.731], (limits, first.message)
+    rest = list(updates)
+    assert rest and rest[-1].complete and len(limits) == 1 + len(rest) and set(limits[1:]) == {300.0}, limits
+
+
 def test_a_start_off_the_plan_is_refused_with_the_reason():
     prep = walk_plan(5, seed=1)
     base = plan_with("bspline", prep, H3).trajectory

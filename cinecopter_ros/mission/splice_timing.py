@@ -9,6 +9,16 @@ from dataclasses import dataclass, field
 PUBLISH_MARGIN = 0.3
 #: The planner's latency is multiplied by this before it is turned into trajectory time.
 LATENCY_SAFETY = 2.0
+#: The time limits (wall s) a splice's first window may get: a few only, each being a solver object of its own.
+SPLICE_BUDGETS_S = (0.25, 0.5, 1.0, 2.0, 4.0)
+
+
+def splice_budget(wall_left: float, timeout_s: float) -> float:
+    """The time limit of a splice's first-window solves: the smallest of SPLICE_BUDGETS_S that covers the wall time
+    left before the drone reaches the splice (``timeout_s`` beyond them), never above the planner's ``timeout_s``. A
+    solve that runs longer plans a splice already flown past; stopped, it leaves time for a later splice."""
+    covering = [b for b in SPLICE_BUDGETS_S if b >= wall_left]
+    return min(covering[0] if covering else float(timeout_s), float(timeout_s))
 
 
 @dataclass
@@ -46,6 +56,11 @@ class MissionClock:
         """The earliest splice time a plan whose first window takes ``latency_s`` wall seconds can meet."""
         return self.now(wall) + self.rate * LATENCY_SAFETY * latency_s + PUBLISH_MARGIN
 
+    def wall_left(self, wall: float, splice_time: float) -> float:
+        """Wall seconds from ``wall`` during which a splice at ``splice_time`` can still be published in time: what
+        planning it may take (a solve that runs longer plans a splice the drone has already passed)."""
+        return max(0.0, (splice_time - PUBLISH_MARGIN / 2 - self.now(wall)) / self.rate)
+
     def in_time(self, wall: float, splice_time: float) -> bool:
         """Whether a splice published at ``wall`` reaches the executor before the drone reaches it."""
-        return self.now(wall) + PUBLISH_MARGIN / 2 < splice_time
+        return self.wall_left(wall, splice_time) > 0.0

@@ -31,7 +31,7 @@ from cinecopter_msgs.msg import FlightPlan, PlanningStatus
 from cinecopter_msgs.msg import Trajectory as TrajectoryMsg
 from cinecopter_ros.flightplan.accepted import AcceptedPlan
 from cinecopter_ros.mission.amendment import SplicePoint, splice_point, waypoint_passage
-from cinecopter_ros.mission.splice_timing import MissionClock
+from cinecopter_ros.mission.splice_timing import MissionClock, splice_budget
 from cinecopter_ros.mission.updates import TrajectoryUpdate
 from cinecopter_ros.planning.backends import BACKENDS, PlannerSettings
 from cinecopter_ros.planning.streaming import StartState, plan_stream
@@ -251,8 +251,11 @@ class TrajectoryPlannerNode(Node):
                 refuse(point)
                 return
             planning = time.monotonic()
-            stream = Stream(plan, plan_stream(self.backend, plan.prepared, self._settings(plan),
-                                              start=_start_state(point)),
+            with self.wake:
+                left = self.clock.wall_left(planning, point.time)
+            settings = dataclasses.replace(self._settings(plan),
+                                           first_timeout_s=splice_budget(left, self.settings.timeout_s))
+            stream = Stream(plan, plan_stream(self.backend, plan.prepared, settings, start=_start_state(point)),
                             started, splice_from=base.plan_id, splice_time=point.time)
             first = next(stream.updates, None)
             latency = time.monotonic() - planning
@@ -260,12 +263,13 @@ class TrajectoryPlannerNode(Node):
             with self.wake:
                 in_time = self.clock.in_time(time.monotonic(), point.time)
                 now = self.clock.now(time.monotonic())
-            if first is None or first.trajectory is None:
-                refuse(f"the planner found no trajectory from the splice at t = {point.time:.2f} s"
-                       + (f": {first.message}" if first is not None else ""))
-                return
-            if in_time:
+            found = first is not None and first.trajectory is not None
+            if found and in_time:
                 break
+            if not found and attempt == 2:  # the first try, stopped at its budget, may succeed from a later splice
+                refuse(f"the planner found no trajectory from the splice at t = {point.time:.2f} s within "
+                       f"{settings.first_timeout_s:g} s" + (f": {first.message}" if first is not None else ""))
+                return
             if attempt == 2:
                 refuse(f"the splice at t = {point.time:.2f} s could not be planned in time ({latency:.2f} s of "
                        f"planning; the drone is at t = {now:.2f} s)")

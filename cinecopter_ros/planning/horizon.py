@@ -84,12 +84,14 @@ def _next_piece(P_prev, d_prev, w_prev, w_next, speed: float, lim: Limits, k: in
 
 
 def horizon_steps(sub: SubProblem, types: tuple, options: BSplineOptions, horizon: int | None = None,
-                  start_type: str = "stop", first_guess=None) -> Iterator[HorizonStep]:
+                  start_type: str = "stop", first_guess=None,
+                  first_options: BSplineOptions | None = None) -> Iterator[HorizonStep]:
     """The receding waypoint horizon over a sub-plan, one step at a time; ``types`` are those of waypoints 1..N.
 
     ``horizon`` N_w (default ``options.horizon``; 0 or ≥ N: one window over the whole sub-plan). ``start_type``
     "constrained" starts from the state ``sub.gamma1`` (a splice) with ``first_guess`` (pieces, dtaus) as the
-    first window's start point (None: the rest-to-rest guess, which needs a stop start)."""
+    first window's start point (None: the rest-to-rest guess, which needs a stop start); ``first_options`` (e.g. a
+    shorter time limit) serve the first window's solve."""
     N = len(types)
     Nw = options.horizon if horizon is None else horizon
     if Nw <= 0 or Nw > N:
@@ -115,7 +117,8 @@ def horizon_steps(sub: SubProblem, types: tuple, options: BSplineOptions, horizo
                 P_new, d_new = _next_piece(P_c[-1], d_c[-1], W[j], W[j + 1], float(sub.speeds[j]), lim, k, n, L)
                 P_c, d_c = P_c + [P_new], d_c + [d_new]
             guess = _ending_at_rest(P_c[:m], d_c[:m], gamma, W[s + m], float(sub.speeds[s + m - 1]), lim, k, n, L)
-        res: WindowResult = solve_window(layout, window, options, guess)
+        res: WindowResult = solve_window(layout, window, first_options if s == 0 and first_options else options,
+                                         guess)
         step = HorizonStep(s, res, m if last else 1, last, layout, window, guess)
         yield step
         if last:

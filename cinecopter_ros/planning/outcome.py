@@ -19,6 +19,8 @@ class PlannerSettings:
     horizon: int = DEFAULT_HORIZON  # waypoint horizon N_w (§3.7.3); 0 = each stop-to-stop sub-plan whole
     control_points: int = 11  # per piece (B-spline)
     timeout_s: float = 10.0  # per solve
+    first_timeout_s: float | None = None  # per solve of the first window (a splice's: the wall time left before the
+    # drone reaches it, past which its plan is of no use); None: timeout_s
     wind: tuple = (0.0, 0.0, 0.0)  # expected mean wind, m/s ENU (bi-level drag model (3.50)-(3.52))
     dense_safe: bool = False  # bi-level: tighten gridded bounds until the dense check passes
     drone: str = ""  # profile of the drone that flies the plan (bi-level drag model); "" = the default drone

@@ -114,6 +114,8 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
     from .planner import hold_piece, pieces_to_bspline, subproblem
 
     options = BSplineOptions(horizon=horizon, control_points=settings.control_points, timeout_s=settings.timeout_s)
+    first_options = None if settings.first_timeout_s is None else \
+        dataclasses.replace(options, timeout_s=settings.first_timeout_s)
     k, n = options.degree, options.n
     for a, b in _splice_subplans(prepared, start):
         legs = prepared.legs[a:b]
@@ -126,7 +128,9 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
         if start is not None and a == start.leg - 1:
             sub, first_guess = _spliced_subproblem(sub, start, options)
             start_type = "constrained"
-        for step in horizon_steps(sub, types, options, horizon, start_type, first_guess):
+        steps = horizon_steps(sub, types, options, horizon, start_type, first_guess, first_options)
+        first_options = None  # the stream's first window only
+        for step in steps:
             res = step.result
             leg0 = a + 1 + step.first
 
@@ -212,6 +216,8 @@ def _bilevel_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
     from .bilevel.window import Window
 
     opts = dataclasses.replace(options_from_settings(settings), horizon=horizon)
+    first_opts = None if settings.first_timeout_s is None else \
+        dataclasses.replace(opts, timeout_s=settings.first_timeout_s)
     reason = hover_check(prepared.limits, opts)
     if reason:
         raise InfeasibleWindow(reason)
@@ -229,7 +235,9 @@ def _bilevel_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
             d = start.gamma()
             win = Window(win.waypoints, ("constrained",) + win.types[1:], win.radii, win.corridor_radii, win.speeds,
                          win.legs, d[:, 1:opts.continuity + 1].T.copy(), d[:, 0].copy())
-        for step in receding_steps(win, prepared.limits, opts, None, None, 0.0, horizon):
+        steps = receding_steps(win, prepared.limits, opts, None, None, 0.0, horizon, first_opts)
+        first_opts = None  # the stream's first window only
+        for step in steps:
             r = step.result
             pieces, t = [], state.t
             for j, (c, dt) in enumerate(zip(r.coefficients, r.dt)):

@@ -209,17 +209,20 @@ def _from_the_shift(prev: WindowResult, window: Window, limits, options: Bilevel
 
 
 def receding_steps(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
-                   dt0=None, min_first_duration: float = 0.0, horizon: int | None = None):
+                   dt0=None, min_first_duration: float = 0.0, horizon: int | None = None,
+                   first_options: BilevelOptions | None = None):
     """Waypoint horizon N_w (§3.7.3) one step at a time: N − N_w + 1 steps over N_w pieces each, the last waypoint
     of each horizon forced to stop; keep the first piece, restart from a constrained waypoint at its end state κ;
     the last step keeps all its pieces. Warm start: the previous durations shifted, plus (3.55) for the new piece.
-    ``horizon`` (default ``options.horizon``) 0 or ≥ N: one window. Raises InfeasibleWindow."""
+    ``horizon`` (default ``options.horizon``) 0 or ≥ N: one window; ``first_options`` (e.g. a shorter time limit)
+    serve the first window's solves. Raises InfeasibleWindow."""
     Nw = options.horizon if horizon is None else horizon
+    first_options = first_options or options
     N, L = window.pieces, options.continuity
     first_min = np.zeros(N)
     first_min[0] = min_first_duration
     if Nw < 1 or N <= Nw:
-        yield RecedingStep(0, solve_window(window, limits, options, factors, dt0, first_min), N, True)
+        yield RecedingStep(0, solve_window(window, limits, first_options, factors, dt0, first_min), N, True)
         return
     W = window.waypoints
     start_position, start_derivatives, prev = window.start_position, window.start_derivatives, None
@@ -236,7 +239,8 @@ def receding_steps(window: Window, limits, options: BilevelOptions, factors: dic
             new = bang_off_bang(sub.lengths()[-1:], sub.speeds[-1:], limits.max_acceleration)
             guess = np.concatenate([prev.dt[1:], new])
         try:
-            r = solve_window(sub, limits, options, factors, guess, first_min[s:s + Nw] if s == 0 else None)
+            r = solve_window(sub, limits, first_options if s == 0 else options, factors, guess,
+                             first_min[s:s + Nw] if s == 0 else None)
         except InfeasibleWindow as exc:
             if prev is None:
                 raise
