@@ -94,6 +94,7 @@ def horizon_steps(sub: SubProblem, types: tuple, options: BSplineOptions, horizo
     shorter time limit) serve the first window's solve."""
     N = len(types)
     Nw = options.horizon if horizon is None else horizon
+    first_options = first_options or options
     if Nw <= 0 or Nw > N:
         Nw = N
     k, n, L = options.degree, options.n, options.continuity
@@ -117,8 +118,7 @@ def horizon_steps(sub: SubProblem, types: tuple, options: BSplineOptions, horizo
                 P_new, d_new = _next_piece(P_c[-1], d_c[-1], W[j], W[j + 1], float(sub.speeds[j]), lim, k, n, L)
                 P_c, d_c = P_c + [P_new], d_c + [d_new]
             guess = _ending_at_rest(P_c[:m], d_c[:m], gamma, W[s + m], float(sub.speeds[s + m - 1]), lim, k, n, L)
-        res: WindowResult = solve_window(layout, window, first_options if s == 0 and first_options else options,
-                                         guess)
+        res: WindowResult = solve_window(layout, window, first_options if s == 0 else options, guess)
         step = HorizonStep(s, res, m if last else 1, last, layout, window, guess)
         yield step
         if last:

@@ -287,8 +287,8 @@ class MinTimeNLP:
                 "ipopt.max_wall_time": float(timeout_s),
                 "ipopt.mu_strategy": self.settings.mu_strategy,
                 "ipopt.mu_init": self.settings.mu_init,
-                # MUMPS without its two scalings: a fifth less CPU per horizon step, the same iterations and no more
-                # fallback steps on the random walks, durations within 0.1 % (docs/benchmarks.md)
+                # MUMPS without its two scalings: 10-17 % less CPU per horizon step, the same iterations and no more
+                # fallback steps on the random walks, durations within 0.13 % (docs/benchmarks.md)
                 "ipopt.mumps_scaling": 0,
                 "ipopt.mumps_permuting_scaling": 0,
                 "error_on_fail": False,
