@@ -235,7 +235,7 @@ class TrajectoryPlannerNode(Node):
         if base is None or base.latest is None or not flying:
             refuse(f"no trajectory of {amends} in flight here" if flying else "no mission in flight")
             return
-        for attempt in (1, 2):  # a second try from a later splice when the first could not be planned in time
+        for attempt in (1, 2):  # a second try from a later splice when the first found nothing or came too late
             started = time.monotonic()
             # the splice must fall on a waypoint passage the base plan has committed (a mid-leg splice has only a
             # brake-to-rest guess, which IPOPT often cannot repair): plan the base ahead first if needed
@@ -266,7 +266,7 @@ class TrajectoryPlannerNode(Node):
             found = first is not None and first.trajectory is not None
             if found and in_time:
                 break
-            if not found and attempt == 2:  # the first try, stopped at its budget, may succeed from a later splice
+            if not found and attempt == 2:
                 refuse(f"the planner found no trajectory from the splice at t = {point.time:.2f} s within "
                        f"{settings.first_timeout_s:g} s" + (f": {first.message}" if first is not None else ""))
                 return

@@ -114,8 +114,7 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
     from .planner import hold_piece, pieces_to_bspline, subproblem
 
     options = BSplineOptions(horizon=horizon, control_points=settings.control_points, timeout_s=settings.timeout_s)
-    first_options = None if settings.first_timeout_s is None else \
-        dataclasses.replace(options, timeout_s=settings.first_timeout_s)
+    first_options = _first_window_options(options, settings)
     k, n = options.degree, options.n
     for a, b in _splice_subplans(prepared, start):
         legs = prepared.legs[a:b]
@@ -146,6 +145,14 @@ def _bspline_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
                                              res.notes + ["optimised window failed verification: its start kept"])
             yield cand
             step.use_guess = cand.chosen is cand.alternative and cand.alternative is not None
+
+
+def _first_window_options(options, settings: PlannerSettings):
+    """A backend's options for the stream's first window: ``settings.first_timeout_s`` as their time limit, or None
+    (the same options as every window)."""
+    if settings.first_timeout_s is None:
+        return None
+    return dataclasses.replace(options, timeout_s=float(settings.first_timeout_s))
 
 
 def _spliced_subproblem(sub, start: StartState, options):
@@ -216,8 +223,7 @@ def _bilevel_steps(prepared: PreparedPlan, settings: PlannerSettings, start: Sta
     from .bilevel.window import Window
 
     opts = dataclasses.replace(options_from_settings(settings), horizon=horizon)
-    first_opts = None if settings.first_timeout_s is None else \
-        dataclasses.replace(opts, timeout_s=settings.first_timeout_s)
+    first_opts = _first_window_options(opts, settings)
     reason = hover_check(prepared.limits, opts)
     if reason:
         raise InfeasibleWindow(reason)
