@@ -61,6 +61,31 @@ def plan_once(backend: str, prepared, settings=None):
     return _PLANNED[key]
 
 
+def fly(plan, bag, *args: str, timeout: float = 900) -> tuple[int, dict, str]:
+    """`cinecopter fly PLAN --bag BAG --json ARGS` as a process on a fresh domain: (exit code, JSON, stderr)."""
+    import json
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
+    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(plan), "--bag", str(bag),
+                             "--json", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    doc = json.loads(result.stdout) if result.stdout.strip() else {}
+    return result.returncode, doc, result.stderr
+
+
+_FLOWN: dict = {}
+
+
+def fly_once(tmp_path_factory, plan, *args: str) -> tuple[int, dict, str, Path]:
+    """The lockstep flight of ``plan`` with ``args``, flown once per test process for the tests of any module that
+    judge the same flight (the example plans are judged on their tracking and on their camera): (exit code, JSON,
+    stderr, bag). The bag is never modified; a test that needs a flight of its own calls ``fly``."""
+    key = (str(Path(plan).resolve()), args)
+    if key not in _FLOWN:
+        bag = tmp_path_factory.mktemp(Path(plan).stem) / "flight.mcap"
+        _FLOWN[key] = (*fly(plan, bag, *args), bag)
+    return _FLOWN[key]
+
+
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     """`cinecopter ARGS` in this process, as a subprocess would give it (exit code, stdout, stderr) without paying
     an interpreter and its imports per call; the installed entry points themselves run as processes in

@@ -17,7 +17,9 @@ from rclpy.serialization import serialize_message
 from cinecopter_ros.bag import qos
 from cinecopter_ros.bag.writer import BagWriter
 
-pytestmark = pytest.mark.graph  # starts DDS processes: not in scripts/test --fast
+# starts DDS processes (not in scripts/test --fast) and plays bags at their recorded pace on the wall clock (run
+# beside the others)
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable

@@ -2,7 +2,6 @@
 import casadi as ca
 import numpy as np
 import pytest
-from scipy.interpolate import BSpline
 
 from cinecopter_ros.flightplan.prepared import Limits
 from cinecopter_ros.planning.bspline import (clamped_bspline, derivative_control_points, derivative_matrix,

@@ -18,7 +18,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import ROOT, fresh_domain_id
+from conftest import ROOT, fly, fly_once, fresh_domain_id
 from cinecopter_ros.mission.summary import flown_camera_summary
 
 pytestmark = pytest.mark.graph  # every test here flies the whole graph (cinecopter fly)
@@ -26,14 +26,6 @@ pytestmark = pytest.mark.graph  # every test here flies the whole graph (cinecop
 PLANS = sorted((ROOT / "config" / "plans").glob("*.yaml"))
 WALKER = ROOT / "config" / "subjects" / "walker.yaml"
 LOCK_ON_S = 1.0
-
-
-def fly(plan, bag, *args: str) -> tuple[int, dict, str]:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(plan), "--bag", str(bag),
-                             "--json", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
-    doc = json.loads(result.stdout) if result.stdout.strip() else {}
-    return result.returncode, doc, result.stderr
 
 
 def camera_samples(bag) -> np.ndarray:
@@ -72,22 +64,10 @@ def mission_end(bag) -> float:
     return end
 
 
-_FLOWN: dict = {}
-
-
-def flown(tmp_path_factory, plan, *args: str) -> tuple[int, dict, str, object]:
-    """The flight of ``plan`` with ``args``, flown once for the tests that judge it: (exit code, JSON, stderr, bag)."""
-    key = (str(plan), args)
-    if key not in _FLOWN:
-        bag = tmp_path_factory.mktemp(plan.stem) / "flight.mcap"
-        _FLOWN[key] = (*fly(plan, bag, *args), bag)
-    return _FLOWN[key]
-
-
 @pytest.mark.parametrize("plan", PLANS, ids=lambda p: p.stem)
 def test_flown_camera_rate_norm_never_exceeds_20_deg_s(tmp_path_factory, plan):
     args = ("--target", f"walker={WALKER}") if plan.stem == "follow_walker" else ()
-    code, doc, err, _ = flown(tmp_path_factory, plan, *args)
+    code, doc, err, _ = fly_once(tmp_path_factory, plan, *args)
     assert code == 0, err[-2000:]
     s = doc["summary"]
     print(f"{plan.stem}: flown camera max rate {s['max_camera_rate_deg_s']:.3f} deg/s, max angular acceleration "
@@ -104,7 +84,7 @@ def test_flown_camera_rate_norm_never_exceeds_20_deg_s(tmp_path_factory, plan):
 
 def test_following_a_walking_subject_frames_its_true_position(tmp_path_factory):
     # the flight the rate test above judged (the same arguments): flown once
-    code, doc, err, bag = flown(tmp_path_factory, ROOT / "config/plans/follow_walker.yaml", "--target",
+    code, doc, err, bag = fly_once(tmp_path_factory, ROOT / "config/plans/follow_walker.yaml", "--target",
                                 f"walker={WALKER}")
     assert code == 0, err[-2000:]
     s = flown_camera_summary(bag, lock_on_s=LOCK_ON_S)

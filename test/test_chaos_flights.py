@@ -51,6 +51,7 @@ def test_chaos_flight_executor_killed_hovers_and_ends_with_a_clear_result(tmp_pa
 
 
 @pytest.mark.timeout(600)
+@pytest.mark.realtime  # flown at real time: run beside the others
 def test_chaos_flight_camera_killed_rejoins_without_a_jump(tmp_path):
     # at real time: at twice real time a slow machine starved the executor during the restart's start-up (then the
     # hover failsafe's straight-ahead braking left a corner's corridor by 1.15 m, fixed since), which is not what
@@ -73,7 +74,8 @@ def test_chaos_flight_camera_killed_rejoins_without_a_jump(tmp_path):
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.parametrize("rtf", [1.0, 0.0], ids=["real-time", "lockstep"])
+@pytest.mark.parametrize("rtf", [pytest.param(1.0, marks=pytest.mark.realtime), 0.0],  # real time: run beside
+                         ids=["real-time", "lockstep"])
 def test_chaos_flight_camera_frozen_resumes_without_a_whip(tmp_path, rtf):
     """The camera controller stopped (SIGSTOP) for 1.8 s and let go on: its queues full of old setpoints, it
     catches up in trajectory time, far from where the gimbal held; the autopilot rejoins its references at a

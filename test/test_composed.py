@@ -3,7 +3,6 @@
 ending the flight with a clear error."""
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -13,8 +12,8 @@ import time
 import pytest
 from mcap.reader import make_reader
 
-from conftest import ROOT, fresh_domain_id
-from test_fly import camera_rates_deg_s, fly
+from conftest import ROOT, fly, fresh_domain_id
+from test_fly import PLANS, camera_rates_deg_s
 
 from cinecopter_ros.cli.graph import COMPOSED_NODES, CONTAINER
 from cinecopter_ros.nodes.container import main as container_main
@@ -50,7 +49,7 @@ def test_a_module_that_is_not_a_node_is_a_usage_error(capsys, module, needle):
 @pytest.mark.graph
 def test_fly_composed_flies_example1_in_one_process_within_the_same_acceptance(tmp_path):
     run = tmp_path / "run"
-    code, doc, err = fly("example1.yaml", tmp_path / "flight.mcap", "--composed", "--run-dir", str(run))
+    code, doc, err = fly(PLANS / "example1.yaml", tmp_path / "flight.mcap", "--composed", "--run-dir", str(run))
     assert code == 0, err
     assert doc["success"] is True
     # one process for the chain, its own for the planner, the server and the recorder

@@ -20,18 +20,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
-from conftest import ROOT, fresh_domain_id, run_cli
+from conftest import ROOT, fly, fly_once, fresh_domain_id, run_cli
 
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 
-
-def fly(plan: str, bag, *args: str) -> tuple[int, dict, str]:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(ROOT / "config/plans" / plan),
-                             "--bag", str(bag), "--json", *args], cwd=ROOT, env=env, capture_output=True, text=True,
-                            timeout=600)
-    doc = json.loads(result.stdout) if result.stdout.strip() else {}
-    return result.returncode, doc, result.stderr
+PLANS = ROOT / "config" / "plans"
 
 
 def camera_rates_deg_s(bag) -> np.ndarray:
@@ -64,8 +57,9 @@ def check_error_split(s: dict) -> None:
 
 @pytest.mark.graph
 @pytest.mark.parametrize("plan", ["example1.yaml", "benchmark2.yaml"])
-def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path, plan):
-    code, doc, err = fly(plan, tmp_path / "flight.mcap", "--drone", "bebop2")
+def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path_factory, plan):
+    # the default drone's flight, which test_camera_flown.py judges too: flown once
+    code, doc, err, bag = fly_once(tmp_path_factory, PLANS / plan)
     assert code == 0, err
     s = doc["summary"]
     assert doc["success"] is True and doc["drone"] == "bebop2"
@@ -81,7 +75,7 @@ def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path, plan):
     assert s["max_thrust_direction_error_rad"] < 0.25
     assert s["max_ground_angle_deg"] < 30.0
     # the bag holds the whole graph: the plan, its trajectory, references, state, camera
-    with open(tmp_path / "flight.mcap", "rb") as f:
+    with open(bag, "rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.topic for c in summary.channels.values()}
     assert {"/flight_plan/active", "/trajectory/active", "/mission/flat_setpoint", "/drone/odom", "/camera/pose",
@@ -91,7 +85,7 @@ def test_bebop2_flies_the_plan_within_the_tracking_acceptance(tmp_path, plan):
     by_topic = {summary.channels[cid].topic: n for cid, n in counts.items()}
     assert by_topic["/mission/flat_setpoint"] > 100 * s["trajectory_duration_s"] * 0.5
     # planned in receding horizon: one publication per window verified, the last one complete and all committed
-    with open(tmp_path / "flight.mcap", "rb") as f:
+    with open(bag, "rb") as f:
         trajs = [m for *_, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
             topics=["/trajectory/active"])]
     assert len(trajs) == by_topic["/trajectory/active"] >= 1
@@ -112,7 +106,7 @@ def test_anafi_in_the_thesis_outdoor_wind_with_and_without_moderate_turbulence(t
     is measured, not the thesis'. The flight's start in graph time, and so where the gusts meet the shot, varies
     from run to run: 2026-12-24, 2-core VM, gusts only 0.18-0.27 m over seeds 1, 2, 3, 7; with turbulence
     0.20-0.40 m (seed 7 alone 0.24, 0.34, 0.36 and, once in CI, 0.404)."""
-    code, doc, err = fly("example1.yaml", tmp_path / "windy.mcap", *extra)
+    code, doc, err = fly(PLANS / "example1.yaml", tmp_path / "windy.mcap", *extra)
     assert code == 0, err
     assert doc["drone"] == "anafi"
     s = doc["summary"]
@@ -134,7 +128,7 @@ def test_anafi_in_the_thesis_outdoor_wind_with_and_without_moderate_turbulence(t
 def test_gnss_grade_estimate_reports_its_own_error_apart(tmp_path, plan, extra):
     """GNSS-grade figures are reported, not bounded: a slowly varying error of decimetres to metres, which the
     autopilot cannot see and so flies; the estimate's error is a large part of the tracking error."""
-    code, doc, err = fly(plan, tmp_path / "gnss.mcap", *extra, "--sensor", "gnss")
+    code, doc, err = fly(PLANS / plan, tmp_path / "gnss.mcap", *extra, "--sensor", "gnss")
     assert code == 0, err
     s = doc["summary"]
     rates = camera_rates_deg_s(tmp_path / "gnss.mcap")
@@ -146,7 +140,7 @@ def test_gnss_grade_estimate_reports_its_own_error_apart(tmp_path, plan, extra):
 
 @pytest.mark.graph
 def test_without_camera_nodes_the_setpoint_heading_is_flown_and_the_bag_decodes(tmp_path):
-    code, doc, err = fly("benchmark1.yaml", tmp_path / "b1.mcap", "--no-camera")
+    code, doc, err = fly(PLANS / "benchmark1.yaml", tmp_path / "b1.mcap", "--no-camera")
     assert code == 0, err
     assert doc["summary"]["max_position_error_m"] < 0.15
     with open(tmp_path / "b1.mcap", "rb") as f:

@@ -15,11 +15,9 @@ drone), flies missions and records /mission/flat_setpoint, /trajectory/active an
 from __future__ import annotations
 
 import copy
-import json
 import math
 import os
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -28,7 +26,7 @@ import yaml
 from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile
 
-from conftest import PYTHON, ROOT, NodeProcess, RosClient, wait_until
+from conftest import PYTHON, ROOT, NodeProcess, RosClient
 
 from cinecopter_msgs.action import ExecuteMission
 from cinecopter_msgs.msg import FlatSetpoint, HeadingReference, PlanningStatus

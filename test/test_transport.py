@@ -84,6 +84,7 @@ READER = ("from cinecopter_ros.ros.transport import use_graph_transport; use_gra
 
 
 @pytest.mark.graph
+@pytest.mark.realtime  # 100 Hz on the wall clock while readers come and go
 def test_a_100hz_writer_never_waits_for_readers_that_join_or_die(ros_domain):
     """Fast DDS's shared-memory transport made a writer sleep inside publish while it opened a newly matched
     reader's port: 0.33 s per reader that joined idle (the durability test's publisher stopped 2.6 s while five
