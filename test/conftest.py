@@ -61,13 +61,18 @@ def plan_once(backend: str, prepared, settings=None):
     return _PLANNED[key]
 
 
+def fly_argv(plan, bag, *args: str) -> list[str]:
+    """The command line of `cinecopter fly PLAN --bag BAG ARGS` in this interpreter (run from ROOT)."""
+    return [sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(plan), "--bag", str(bag), *args]
+
+
 def fly(plan, bag, *args: str, timeout: float = 900) -> tuple[int, dict, str]:
     """`cinecopter fly PLAN --bag BAG --json ARGS` as a process on a fresh domain: (exit code, JSON, stderr)."""
     import json
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    result = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(plan), "--bag", str(bag),
-                             "--json", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    result = subprocess.run(fly_argv(plan, bag, "--json", *args), cwd=ROOT, env=env, capture_output=True, text=True,
+                            timeout=timeout)
     doc = json.loads(result.stdout) if result.stdout.strip() else {}
     return result.returncode, doc, result.stderr
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -18,7 +17,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import ROOT, fly, fly_once, fresh_domain_id
+from conftest import ROOT, fly, fly_argv, fly_once, fresh_domain_id
 from cinecopter_ros.mission.summary import flown_camera_summary
 
 pytestmark = pytest.mark.graph  # every test here flies the whole graph (cinecopter fly)
@@ -138,10 +137,8 @@ def test_bad_subject_poses_in_the_graph_are_rejected_and_the_camera_holds_its_co
     domain = str(fresh_domain_id())
     bag = tmp_path / "bad.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
-    proc = subprocess.Popen([sys.executable, "-m", "cinecopter_ros.cli.main", "fly",
-                             str(ROOT / "config/plans/follow_walker.yaml"), "--bag", str(bag), "--json",
-                             "--real-time-factor", "3"],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(fly_argv(ROOT / "config/plans/follow_walker.yaml", bag, "--json",
+                                     "--real-time-factor", "3"), cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     old = os.environ.get("ROS_DOMAIN_ID")
     os.environ["ROS_DOMAIN_ID"] = domain
     client = RosClient()

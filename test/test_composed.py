@@ -6,13 +6,12 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 from mcap.reader import make_reader
 
-from conftest import ROOT, fly, fresh_domain_id
+from conftest import ROOT, fly, fly_argv, fresh_domain_id
 from test_fly import PLANS, camera_rates_deg_s
 
 from cinecopter_ros.cli.graph import COMPOSED_NODES, CONTAINER
@@ -75,9 +74,8 @@ def test_fly_composed_flies_example1_in_one_process_within_the_same_acceptance(t
 def test_killing_the_composed_process_mid_flight_ends_the_flight_with_a_clear_error(tmp_path):
     run, bag = tmp_path / "run", tmp_path / "flight.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    proc = subprocess.Popen([sys.executable, "-m", "cinecopter_ros.cli.main", "fly",
-                             str(ROOT / "config/plans/benchmark2.yaml"), "--bag", str(bag), "--composed",
-                             "--run-dir", str(run), "--real-time-factor", "1"], cwd=ROOT, env=env,
+    proc = subprocess.Popen(fly_argv(PLANS / "benchmark2.yaml", bag, "--composed", "--run-dir", str(run),
+                                     "--real-time-factor", "1"), cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stderr:  # fly says when the mission starts

@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 
 import pytest
 import numpy as np
@@ -20,7 +19,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
-from conftest import ROOT, fly, fly_once, fresh_domain_id, run_cli
+from conftest import ROOT, fly, fly_argv, fly_once, fresh_domain_id, run_cli
 
 from cinecopter_ros.ros.stamps import stamp_nanoseconds
 
@@ -219,9 +218,8 @@ def test_in_lockstep_a_stalled_planner_holds_the_clock_instead_of_flying_the_tai
     plan.write_text(yaml.safe_dump(data, sort_keys=False))
     run, bag = tmp_path / "run", tmp_path / "walk30.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    proc = subprocess.Popen([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(plan), "--bag", str(bag),
-                             "--run-dir", str(run), "--json"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(fly_argv(plan, bag, "--run-dir", str(run), "--json"), cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log, deadline, stopped = run / "mission_executor.log", time.monotonic() + 300, None
     try:
         while time.monotonic() < deadline and proc.poll() is None:
