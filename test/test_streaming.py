@@ -136,9 +136,11 @@ def test_a_splices_first_window_gets_its_own_time_limit_and_the_later_windows_th
         return solve_window(*args, **kwargs)
 
     monkeypatch.setattr(target, "solve_window", recording)
-    updates = plan_stream(backend, prep, dataclasses.replace(H3, first_timeout_s=0.731), start)
+    # a limit of its own, yet far above what the window needs: at 0.731 s the suite's load once made IPOPT stop at
+    # its wall-time limit (Maximum_WallTime_Exceeded) and the window found nothing
+    updates = plan_stream(backend, prep, dataclasses.replace(H3, first_timeout_s=9.731), start)
     first = next(updates)
-    assert first.trajectory is not None and limits == [0.731], (limits, first.message)
+    assert first.trajectory is not None and limits == [9.731], (limits, first.message)
     rest = list(updates)
     assert rest and rest[-1].complete and len(limits) == 1 + len(rest) and set(limits[1:]) == {300.0}, limits
 
