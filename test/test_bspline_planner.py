@@ -147,9 +147,12 @@ def test_waypoint_horizon_is_verified_and_close_to_whole(horizon):
     W = [[0, 0, 5], [20, 0, 5], [40, 5, 6], [60, 0, 8], [80, 5, 8], [100, 0, 5]]
     p = make_prepared(W, ["stop", "sphere", "lock", "sphere", "lock", "stop"], [0, 2, 0, 2, 0, 0],
                       [3, 3, 2, 3, 2], [2, 2, 2, 2, 2])
-    whole = plan_bspline(p)
+    # the reference: the whole plan with a generous time-out (in a loaded suite the default 10 s once cut IPOPT
+    # at 217 iterations and the fallback, 86.4 s, was compared)
+    whole = plan_bspline(p, BSplineOptions(timeout_s=120.0))
     res = plan_bspline(p, BSplineOptions(horizon=horizon))
     assert_verified(whole)
+    assert not whole.fallback
     assert_verified(res)
     assert not res.fallback
     # (4.49) is non-convex: either may land in a slightly better local optimum, but they stay close.
