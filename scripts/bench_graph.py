@@ -15,18 +15,22 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def fly(plan: str, extra: list[str]) -> dict:
+def fly(plan: str, extra: list[str], env: dict | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = subprocess.run([sys.executable, "-m", "cinecopter_ros.cli.main", "fly", str(ROOT / "config/plans" / plan),
-                              "--bag", f"{tmp}/b.mcap", "--json", *extra], cwd=ROOT, capture_output=True, text=True)
+                              "--bag", f"{tmp}/b.mcap", "--json", *extra], cwd=ROOT, capture_output=True, text=True,
+                             env=env)
         if out.returncode != 0:
             return {"error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}"}
         return json.loads(out.stdout)
@@ -68,6 +72,42 @@ def onboard_row(plan: str, mode: str, step_ms: float) -> dict:
             "scale": max(1.0, REFERENCE_STEP_MS / step_ms)}
 
 
+def floor_row(plan: str, step_ms: float) -> dict:
+    """One more flight at real time (a process per node) with, beside it, two floor relays per on-board node
+    (scripts/floor_relay.py: its streams and publications, no computation; one decodes and builds messages as the
+    nodes do, one is bare: nothing decoded, bytes serialized once) and two sinks reading the relays: each node's CPU
+    next to its floors', in % of one core. The relays' subscriptions add two readers to each stream they take, so
+    the nodes publish a little more than in the row without them."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(101, 200)))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    script = [sys.executable, str(ROOT / "scripts" / "floor_relay.py")]
+    kinds = {"floor": [], "bare floor": ["--bare"]}
+    with tempfile.TemporaryDirectory() as tmp:
+        procs = [subprocess.Popen(script + ["sink"], env=env, cwd=ROOT) for _ in range(2)]
+        procs += [subprocess.Popen(script + [role, f"{tmp}/{role}.{i}.json", *flag], env=env, cwd=ROOT)
+                  for role in ONBOARD for i, flag in enumerate(kinds.values())]
+        time.sleep(3.0)  # discovered before the flight's streams start
+        d = fly(plan, ["--real-time-factor", "1"], env)
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        for p in procs:
+            p.wait(timeout=30)
+        floors = {kind: {} for kind in kinds}
+        for role in ONBOARD:
+            for i, kind in enumerate(kinds):
+                path = Path(tmp) / f"{role}.{i}.json"
+                if path.exists():
+                    f = json.loads(path.read_text())
+                    if f["wall_s"] > 0:
+                        floors[kind][role] = {"percent": 100.0 * f["cpu_s"] / f["wall_s"], "messages": f["messages"]}
+    if "error" in d:
+        return {"plan": plan, "mode": "floors", "error": d["error"]}
+    wall, cpu = d["mission_wall_s"], d.get("node_cpu_flight_s", {})
+    return {"plan": plan, "mode": "floors", "mission_wall_s": wall, "late_periods": d["summary"].get("late_periods"),
+            "cpu_percent": {n: 100.0 * cpu[n] / wall for n in ONBOARD if n in cpu}, "floors": floors,
+            "simulator_step_ms": step_ms, "scale": max(1.0, REFERENCE_STEP_MS / step_ms)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--plans", nargs="+", default=["example1.yaml", "benchmark2.yaml"])
@@ -78,6 +118,10 @@ def main() -> int:
                     help="graphs to fly side by side: a process per node, and the 100 Hz chain composed in one")
     ap.add_argument("--onboard", action="store_true",
                     help="also fly each plan once at real time: CPU per node, in %% of one core, and late periods")
+    ap.add_argument("--floor", action="store_true",
+                    help="with --onboard: one more flight at real time beside floor relays (scripts/floor_relay.py), "
+                         "each on-board node's CPU next to the rclpy floor of its streams, decoded as the nodes "
+                         "decode them and bare")
     args = ap.parse_args()
     extra = ["--no-camera"] if args.no_camera else []
     load_before = os.getloadavg()[0]
@@ -108,6 +152,8 @@ def main() -> int:
     for plan in args.plans if args.onboard else []:
         step_ms = loop(plan)["per_period_s"]["simulator"] * 1e3  # once per plan, for every mode's row
         onboard += [onboard_row(plan, mode, step_ms) for mode in args.modes]
+        if args.floor:
+            onboard.append(floor_row(plan, step_ms))
     doc = {"load_average_before": load_before, "load_average_after": os.getloadavg()[0], "cores": os.cpu_count(),
            "repeat": args.repeat, "camera": not args.no_camera, "plans": rows, "onboard": onboard}
     if args.json:
@@ -129,15 +175,20 @@ def main() -> int:
     if onboard:
         print(f"\non board, at real time (--real-time-factor 1): CPU per second of flight, % of one core; scaled = "
               f"on a machine whose Simulator.step takes {REFERENCE_STEP_MS} ms (ours: the loop's simulator stage)")
-        print(f"{'plan':<16} {'mode':<9} {'process':<18} {'CPU %':>6} {'scaled %':>9}  late periods")
+        print(f"{'plan':<16} {'mode':<10} {'process':<18} {'CPU %':>6} {'scaled %':>9}  late periods")
         for row in onboard:
             if "error" in row:
-                print(f"{row['plan']:<16} {row['mode']:<9} failed: {row['error']}")
+                print(f"{row['plan']:<16} {row['mode']:<10} failed: {row['error']}")
                 continue
             for i, (name, pct) in enumerate(row["cpu_percent"].items()):
                 late = f"{row['late_periods']} (simulator step {row['simulator_step_ms']:.3f} ms)" if i == 0 else ""
-                print(f"{row['plan'] if i == 0 else '':<16} {row['mode'] if i == 0 else '':<9} {name:<18} "
+                print(f"{row['plan'] if i == 0 else '':<16} {row['mode'] if i == 0 else '':<10} {name:<18} "
                       f"{pct:6.2f} {pct * row['scale']:9.2f}  {late}")
+                for kind, floors in row.get("floors", {}).items():
+                    if name in floors:
+                        f = floors[name]["percent"]
+                        print(f"{'':<16} {'':<10} {'  its ' + kind:<18} {f:6.2f} {f * row['scale']:9.2f}  "
+                              f"node / floor {pct / f:.2f} ({floors[name]['messages']} driving messages)")
     print(f"load average after: {doc['load_average_after']:.2f}")
     return 0
 
