@@ -57,6 +57,26 @@ def check_stream(updates, prepared, backend, continuity):
     assert last.complete and last.committed == len(last.trajectory.pieces) == N
 
 
+@pytest.mark.parametrize("seed, steps", [(3, 20), pytest.param(1, 48, marks=pytest.mark.slow)])
+def test_a_horizon_step_whose_rebuilt_snap_rides_its_bound_keeps_its_start_and_flies_on(seed, steps):
+    """100-waypoint walks, seeds 3 and 1: at steps 18 and 47 the snap rebuilt from the position points of the
+    window's last piece (knot steps 0.06 s) exceeded the bound that held on the NLP's lifted points by 7.5e-7 and
+    1.9e-6 relative, beyond the derivative margin of 1e-6 then. The common time stretch that removed it also scaled
+    the window's constrained start, a jerk jump of 5.4e-7 and 9.2e-7 at the join; the verifier rejected the window,
+    and the step fell back to a stop at that waypoint. With the margin above that excess no step falls back."""
+    import itertools
+
+    prepared = walk_plan(100, seed)
+    updates = list(itertools.islice(plan_stream("bspline", prepared, H3), steps))
+    assert [u.step for u in updates] == list(range(1, steps + 1))
+    assert [u.step for u in updates if u.fallback] == []
+    last = updates[-1].trajectory
+    rep = verify_pieces(last.pieces, prepared, continuity_order=3, eps_corr=1e-3, check_control_points=True,
+                        end_at_rest=True)
+    assert rep.passed, rep.summary()
+    assert rep.margins["continuity"] >= -rep.allowance("continuity")
+
+
 @pytest.mark.slow
 def test_bspline_stream_matches_the_horizon_solution():
     prep = load("benchmark2")

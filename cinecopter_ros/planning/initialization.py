@@ -21,8 +21,8 @@ from .corridor import corridor_inequalities, cube_in_sphere
 from .piecewise import PieceLayout, reconstruct, unpack
 
 # Relative headroom left below each derivative bound by the initial guesses, so that they are strictly inside the
-# NLP's own tightened bounds (min_time.NLPSettings.derivative_margin = 1e-6).
-INIT_HEADROOM = 1e-5
+# NLP's own tightened bounds (min_time.NLPSettings.derivative_margin = 5e-5).
+INIT_HEADROOM = 1e-4
 
 
 def bob_rest_to_rest(w_prev, w_next, nu: float, a_max: float, j_max: float):

@@ -36,7 +36,13 @@ class NLPSettings:
     dtau_min: float = 1e-3
     corridor_margin: float = 1e-6  # m, lateral prism tightening
     sphere_margin: float = 1e-6  # m
-    derivative_margin: float = 1e-6  # relative tightening of every derivative bound
+    # relative tightening of every derivative bound: the bounds hold on the lifted derivative points, and the ones
+    # rebuilt from the position points differ from them by the lifted equalities' ~1e-9 residual times 1/Δτ^l, more
+    # than 1e-5 relative in the snap of a piece with knot steps of 0.05-0.06 s. A margin of 1e-6 left that excess to
+    # a common time stretch, which breaks a constrained start's jerk continuity: a horizon step rejected by the
+    # verifier and the drone stopped at a waypoint in 3 of 18 random walks (seeds 0-5, 20-100 waypoints), none with
+    # 5e-5 (docs/benchmarks.md); it costs 5e-5 of a trajectory's duration at most
+    derivative_margin: float = 5e-5
     ipopt_tol: float = 1e-8
     max_iter: int = 3000
     mu_strategy: str = "adaptive"  # IPOPT barrier update

@@ -11,10 +11,10 @@ from .min_time import SubProblem, get_nlp
 from .options import BSplineOptions
 from .piecewise import PieceLayout, pack, reduce_pieces
 
-# The NLP keeps a margin of 1e-6 (m, or relative for the derivative bounds, 2e-6 on their squared form) on each
-# constraint; a returned point is accepted if the compact reconstruction violates the tightened constraints by less
-# than this (the lifted equalities are solved to ~1e-9, which moves the rebuilt points slightly), so it is still
-# strictly inside the true constraints. The independent verifier has the last word.
+# The NLP keeps a margin of 1e-6 m on the corridor and sphere constraints and 5e-5 relative on the derivative bounds
+# (1e-4 on their squared form); a returned point is accepted if the compact reconstruction violates the tightened
+# constraints by less than this (the lifted equalities are solved to ~1e-9, which moves the rebuilt points
+# slightly), so it is still strictly inside the true constraints. The independent verifier has the last word.
 ACCEPT_VIOLATION = 5e-7
 # Largest excess on the (squared, normalised) derivative rows repaired by a time stretch (c − 1 ≈ 1e-3 at most).
 DERIVATIVE_REPAIR = 1e-3
