@@ -258,12 +258,14 @@ def test_streaming_flight_of_a_long_random_walk(graph, client):
 
 
 def amended(data: dict, towards: int) -> tuple[dict, int]:
-    """The amendment the issue names: future legs (from towards+5, beyond where the planner's lead puts the
-    splice on this loaded machine) at half speed, waypoint towards+AHEAD moved 3 m
-    (made a lock, so the flown path must pass it), the leg to it looking at a point instead of along the path."""
+    """The amendment the issue names: future legs (from towards+6, beyond where the planner's lead puts the
+    splice on this loaded machine) at half speed, waypoint towards+AHEAD moved 3 m (made a lock, so the flown path
+    must pass it), the leg to it looking at a point instead of along the path. From towards+5, the earliest splice
+    fell once, in a whole suite's run, in the first slowed leg, which the drone flew faster than its amended speed,
+    and the amendment was refused (as it must be there)."""
     new = copy.deepcopy(data)
     wps = new["waypoints"]
-    for w in wps[towards + 5:]:
+    for w in wps[towards + 6:]:
         w["segment"]["speed"] = round(max(w["segment"]["speed"] / 2, 0.5), 2)
     moved = towards + AHEAD
     wps[moved]["position"] = [round(float(v), 3) for v in np.add(wps[moved]["position"], [0.0, 3.0, 0.0])]

@@ -137,6 +137,26 @@ def test_mission_clock_extrapolates_at_the_measured_pace():
     assert clock.wall_left(101.0 + 0.5, earliest) == 0.0
 
 
+def test_mission_clock_measures_the_pace_over_a_second_of_bunched_feedbacks():
+    """Feedbacks every 0.1 s of trajectory time at real time, one delivered late so that two arrive 5 ms apart:
+    the pace between those two alone is 20x; over the last second of feedbacks it stays real time. A hold (the
+    trajectory time standing still) and a new mission (it restarts at 0) change nothing of the pace."""
+    clock = MissionClock()
+    walls = [100.0 + 0.1 * i for i in range(12)]
+    walls[10] = walls[11] - 0.005  # late, then bunched with the next
+    for i, wall in enumerate(walls):
+        clock.on_feedback("p1", 0.1 * i, wall=wall)
+        assert 0.5 < clock.rate < 2.0, (i, clock.rate)
+    assert clock.rate == pytest.approx(1.0, rel=0.02)
+    for k in range(5):  # a hold
+        clock.on_feedback("p1", 1.1, wall=101.2 + 0.1 * k)
+    clock.on_feedback("p2", 0.0, wall=101.7)
+    assert clock.rate == pytest.approx(1.0, rel=0.02)
+    for k in range(1, 12):  # the next mission, at 3x real time
+        clock.on_feedback("p2", 0.3 * k, wall=101.7 + 0.1 * k)
+    assert clock.rate == pytest.approx(3.0, rel=0.02)
+
+
 def test_a_splices_solve_budget_covers_the_wall_time_left_from_a_few_limits():
     assert splice_budget(0.11, 10.0) == SPLICE_BUDGETS_S[0]
     assert splice_budget(0.0, 10.0) == SPLICE_BUDGETS_S[0]

@@ -2,6 +2,7 @@
 mission's feedback, and a splice time far enough ahead for the planner's own measured latency."""
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 #: Trajectory-time margin (s) between the splice and the drone when the splice is published: the executor takes it
@@ -11,6 +12,8 @@ PUBLISH_MARGIN = 0.3
 LATENCY_SAFETY = 2.0
 #: The time limits (wall s) a splice's first window may get: a few only, each being a solver object of its own.
 SPLICE_BUDGETS_S = (0.25, 0.5, 1.0, 2.0, 4.0)
+#: Wall seconds of feedback the mission's pace is measured over.
+PACE_WINDOW_S = 1.0
 
 
 def splice_budget(wall_left: float, timeout_s: float) -> float:
@@ -25,8 +28,12 @@ def splice_budget(wall_left: float, timeout_s: float) -> float:
 class MissionClock:
     """The trajectory time of the mission in flight from its feedback (plan id, trajectory time, at wall time).
 
-    The graph may run faster than real time: the rate of trajectory time per wall second is measured between
-    feedbacks rather than assumed.
+    The graph may run faster than real time: the rate of trajectory time per wall second is measured over the
+    feedbacks of the last ``PACE_WINDOW_S`` wall seconds rather than assumed (a spliced plan's trajectory time
+    goes on from the plan it replaces, so the plan id does not matter). Why a window and not the last two
+    feedbacks: on a loaded machine feedbacks delivered late arrive bunched, and two of them 0.1 s of trajectory
+    time apart that arrive 5 ms apart give 20 times the pace, with which a live amendment's earliest splice is
+    extrapolated.
     """
 
     stale_after: float = 1.5  # wall s without feedback: no mission in flight
@@ -34,13 +41,19 @@ class MissionClock:
     trajectory_time: float = 0.0
     wall: float | None = None
     rate: float = 1.0
-    _first: tuple | None = field(default=None, repr=False)
+    _advances: deque = field(default_factory=deque, repr=False)  # (wall s, trajectory s) between feedbacks
 
     def on_feedback(self, plan_id: str, trajectory_time: float, wall: float) -> None:
-        if self.wall is not None and plan_id == self.plan_id and wall > self.wall + 1e-3:
-            rate = (trajectory_time - self.trajectory_time) / (wall - self.wall)
-            if rate > 0:  # a hold (0) or a restart (< 0) says nothing of the pace
-                self.rate = min(max(rate, 0.05), 100.0)
+        if self.wall is not None and wall > self.wall:
+            dtraj, dwall = trajectory_time - self.trajectory_time, wall - self.wall
+            if dtraj > 0:  # a hold (0) or a restart (< 0) says nothing of the pace
+                self._advances.append((dwall, dtraj))
+                while len(self._advances) > 1 and sum(w for w, _ in self._advances) - self._advances[0][0] \
+                        >= PACE_WINDOW_S:
+                    self._advances.popleft()
+                span = sum(w for w, _ in self._advances)
+                if span > 1e-3:
+                    self.rate = min(max(sum(t for _, t in self._advances) / span, 0.05), 100.0)
         self.plan_id, self.trajectory_time, self.wall = plan_id, float(trajectory_time), wall
 
     def flying(self, wall: float) -> bool:
