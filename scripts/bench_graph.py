@@ -62,13 +62,19 @@ def onboard_row(plan: str, mode: str, step_ms: float) -> dict:
     """One flight at real time: each process's CPU from goal to result over that wall time, and the late periods
     (composed: the chain's one process, simulator included); ``step_ms``: this machine's Simulator.step."""
     d = fly(plan, ["--real-time-factor", "1"] + (["--composed"] if mode == "composed" else []))
+    cpu = d.get("node_cpu_flight_s", {})
+    return _real_time_row(plan, mode, d, step_ms, [n for n in ONBOARD if n in cpu] +
+                          sorted(n for n in cpu if n not in ONBOARD))
+
+
+def _real_time_row(plan: str, mode: str, d: dict, step_ms: float, names: list[str]) -> dict:
+    """The row of a flight at real time (``fly --json``'s ``d``): CPU of the processes ``names`` from goal to
+    result over that wall time, in % of one core, and the late periods."""
     if "error" in d:
         return {"plan": plan, "mode": mode, "error": d["error"]}
-    wall = d["mission_wall_s"]
-    cpu = d.get("node_cpu_flight_s", {})
-    order = [n for n in ONBOARD if n in cpu] + sorted(n for n in cpu if n not in ONBOARD)
+    wall, cpu = d["mission_wall_s"], d.get("node_cpu_flight_s", {})
     return {"plan": plan, "mode": mode, "mission_wall_s": wall, "late_periods": d["summary"].get("late_periods"),
-            "cpu_percent": {n: 100.0 * cpu[n] / wall for n in order}, "simulator_step_ms": step_ms,
+            "cpu_percent": {n: 100.0 * cpu[n] / wall for n in names if n in cpu}, "simulator_step_ms": step_ms,
             "scale": max(1.0, REFERENCE_STEP_MS / step_ms)}
 
 
@@ -100,12 +106,8 @@ def floor_row(plan: str, step_ms: float) -> dict:
                     f = json.loads(path.read_text())
                     if f["wall_s"] > 0:
                         floors[kind][role] = {"percent": 100.0 * f["cpu_s"] / f["wall_s"], "messages": f["messages"]}
-    if "error" in d:
-        return {"plan": plan, "mode": "floors", "error": d["error"]}
-    wall, cpu = d["mission_wall_s"], d.get("node_cpu_flight_s", {})
-    return {"plan": plan, "mode": "floors", "mission_wall_s": wall, "late_periods": d["summary"].get("late_periods"),
-            "cpu_percent": {n: 100.0 * cpu[n] / wall for n in ONBOARD if n in cpu}, "floors": floors,
-            "simulator_step_ms": step_ms, "scale": max(1.0, REFERENCE_STEP_MS / step_ms)}
+    row = _real_time_row(plan, "floors", d, step_ms, list(ONBOARD))
+    return row if "error" in row else {**row, "floors": floors}
 
 
 def main() -> int:

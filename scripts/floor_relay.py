@@ -75,7 +75,7 @@ class FloorRelay(Node):
         inputs, self.trigger, outputs = ROLES[role]
         self.out, self.bare = out, bare
         self.pubs = [(t, self.create_publisher(t, f"/{prefix}/{role}/{name}", STREAM)) for name, t in outputs.items()]
-        self.serialized = [serialize_message(_output(t, to_time_msg(Clock().clock))) for t, _ in self.pubs]
+        self.serialized = [serialize_message(_output(t, Clock().clock)) for t, _ in self.pubs] if bare else []
         for topic, msg_type in inputs.items():
             callback = self.on_trigger if topic == self.trigger else self.on_input
             if bare:

@@ -138,7 +138,8 @@ def test_bad_subject_poses_in_the_graph_are_rejected_and_the_camera_holds_its_co
     bag = tmp_path / "bad.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     proc = subprocess.Popen(fly_argv(ROOT / "config/plans/follow_walker.yaml", bag, "--json",
-                                     "--real-time-factor", "3"), cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                     "--real-time-factor", "3"),
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     old = os.environ.get("ROS_DOMAIN_ID")
     os.environ["ROS_DOMAIN_ID"] = domain
     client = RosClient()

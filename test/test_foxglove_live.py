@@ -250,8 +250,8 @@ def test_fly_with_foxglove_serves_the_flight_as_it_flies(tmp_path, ros_domain):
     run_dir = tmp_path / "run"
     # its own domain: the module's graph (live_graph) may still run on ros_domain
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()))
-    fly = subprocess.Popen(fly_argv(ROOT / "config/plans/example1.yaml", tmp_path / "f.mcap", "--run-dir", str(run_dir),
-                                    "--foxglove", str(port), "--json"),
+    fly = subprocess.Popen(fly_argv(ROOT / "config/plans/example1.yaml", tmp_path / "f.mcap", "--run-dir",
+                                    str(run_dir), "--foxglove", str(port), "--json"),
                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wanted = ("/mission/flat_setpoint", "/drone/odom", "/tf", "/flight_plan/markers", "/trajectory/path")
     client, misbehaving, failures = None, None, []

@@ -48,10 +48,9 @@ class MissionClock:
             dtraj, dwall = trajectory_time - self.trajectory_time, wall - self.wall
             if dtraj > 0:  # a hold (0) or a restart (< 0) says nothing of the pace
                 self._advances.append((dwall, dtraj))
-                while len(self._advances) > 1 and sum(w for w, _ in self._advances) - self._advances[0][0] \
-                        >= PACE_WINDOW_S:
-                    self._advances.popleft()
                 span = sum(w for w, _ in self._advances)
+                while len(self._advances) > 1 and span - self._advances[0][0] >= PACE_WINDOW_S:
+                    span -= self._advances.popleft()[0]
                 if span > 1e-3:
                     self.rate = min(max(sum(t for _, t in self._advances) / span, 0.05), 100.0)
         self.plan_id, self.trajectory_time, self.wall = plan_id, float(trajectory_time), wall

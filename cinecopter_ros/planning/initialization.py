@@ -18,11 +18,12 @@ from scipy.interpolate import BSpline
 
 from .bspline import derivative_control_points, integral_control_points, knots_from_steps
 from .corridor import corridor_inequalities, cube_in_sphere
+from .min_time import NLPSettings
 from .piecewise import PieceLayout, reconstruct, unpack
 
 # Relative headroom left below each derivative bound by the initial guesses, so that they are strictly inside the
-# NLP's own tightened bounds (min_time.NLPSettings.derivative_margin = 5e-5).
-INIT_HEADROOM = 1e-4
+# NLP's own tightened bounds: twice its derivative margin.
+INIT_HEADROOM = 2.0 * NLPSettings.derivative_margin
 
 
 def bob_rest_to_rest(w_prev, w_next, nu: float, a_max: float, j_max: float):

@@ -21,7 +21,7 @@ class BSplineOptions:
     timeout_s: float = 10.0  # wall-clock budget of each IPOPT solve
     corridor_margin: float = 1e-6  # m, internal tightening so the returned point is strictly inside
     sphere_margin: float = 1e-6  # m
-    derivative_margin: float = 5e-5  # relative (min_time.NLPSettings says why so much)
+    derivative_margin: float = NLPSettings.derivative_margin  # relative (min_time.NLPSettings says why so much)
     ipopt_tol: float = 1e-8
     mu_strategy: str = "adaptive"  # IPOPT barrier parameter update ("adaptive" or "monotone")
     max_iter: int = 3000
