@@ -120,7 +120,8 @@ def test_sphere_box_reading(reading, half):
     C = sol.coefficients(7)
     end = C[0] @ derivative_row(1.0, 0, 7)
     dev = np.abs(end - np.array(pts[1]))
-    assert dev.max() == pytest.approx(3 * half, abs=1e-9)  # the box is active
+    # the box is active, inside by the lower level's tightening of its rows (2e-8 (1 + |h|): 5e-7 m here)
+    assert 3 * half - 1e-6 < dev.max() <= 3 * half
     assert np.linalg.norm(end - pts[1]) <= 3.0
 
 

@@ -258,3 +258,42 @@ def test_receding_replan_from_a_constrained_state_is_continuous():
     assert_checkpoints_hold(new, prep)
     bad = replan_from_state(prep, 7, p, np.array([v, a]))
     assert bad.trajectory is None and "leg 7" in bad.message
+
+
+def test_a_window_over_one_leg_less_keeps_its_start_and_rests_before_its_last_leg():
+    """``shortened_window``, a horizon step's rescue when its N_w-leg SQP fails: its first N_w − 1 legs solved to rest
+    on waypoint N_w − 1 from the constrained start, then a rest-to-rest last leg; every checkpoint bound holds.
+    The window: legs 40-42 of the 50-waypoint walk of seed 1, from the state at waypoint 40 of its stream."""
+    import dataclasses
+
+    from cinecopter_ros.planning.bilevel.backend import options_from_settings, window_of
+    from cinecopter_ros.planning.bilevel.basis import derivative_row
+    from cinecopter_ros.planning.bilevel.solve import make_constraints, shortened_window
+    from cinecopter_ros.planning.bilevel.window import Window
+    from cinecopter_ros.planning.random_walk import walk_plan
+
+    prep = walk_plan(50, 1)
+    opts = dataclasses.replace(options_from_settings(PlannerSettings(horizon=3, timeout_s=300.0)), horizon=3)
+    plan_window = window_of(prep, 0, len(prep.legs))
+    idx = slice(39, 43)
+    start = np.array([40.033, 81.13, 2.0])
+    derivatives = np.array([[0.36847147159800125, 1.883212093403549, -0.10361688133184535],
+                            [0.6810976900750964, 0.2850223264951904, 0.05607192340886855]])
+    sub = Window(plan_window.waypoints[idx], ("constrained", "lock", "lock", "stop"), plan_window.radii[idx],
+                 plan_window.corridor_radii[39:42], plan_window.speeds[39:42], (40, 41, 42), derivatives, start)
+    r = shortened_window(sub, prep.limits, opts)
+    assert r is not None and not r.fallback and r.dt.shape == (3,) and np.all(r.dt > 0)
+    assert "solved over 2 legs to rest on waypoint 42" in r.notes[-1]
+    n = r.coefficients.shape[2] - 1
+
+    def state(piece, tau):
+        c, d = r.coefficients[piece], r.dt[piece]
+        return np.array([(c @ derivative_row(tau, q, n)) / d ** q for q in range(3)])
+
+    np.testing.assert_allclose(state(0, 0.0), np.vstack([start, derivatives]), atol=1e-8)
+    for piece, waypoint in ((1, 42), (2, 43)):  # at rest on waypoints 42 and 43, C² through 42
+        np.testing.assert_allclose(state(piece, 1.0)[0], prep.waypoints[waypoint - 1].position, atol=1e-8)
+        np.testing.assert_allclose(state(piece, 1.0)[1:], 0.0, atol=1e-8)
+    np.testing.assert_allclose(state(2, 0.0), state(1, 1.0), atol=1e-8)
+    np.testing.assert_allclose(state(1, 0.0), state(0, 1.0), atol=1e-7)
+    assert make_constraints(sub, prep.limits, opts).evaluate(r.coefficients, r.dt).max_violation <= 0.0

@@ -227,20 +227,43 @@ def test_bilevel_horizon_on_a_random_walk_never_gives_up():
     assert set(out.dense_excess) == {"speed", "acceleration", "jerk", "corridor"}
 
 
+RESCUES = ("solved from the shifted fallback's durations", "solved from the plan's initial guess", "leg window failed")
+
+
 @pytest.mark.slow
-def test_a_bilevel_step_its_warm_start_cannot_solve_is_solved_from_its_shifted_fallback():
-    """Step 6 of a seeded 50-waypoint walk: from the previous durations and (3.55) for the new leg, the SQP fails
-    (its QP sub-problem, at a constrained start); solved again from the durations of the shifted fallback, the step
-    is an optimum, not a fallback that stops the drone at a waypoint (it was one before)."""
-    prep = walk_plan(50, seed=0)
-    retried = []
+@pytest.mark.parametrize("seed, step", [(0, 6), (6, 35)])
+def test_a_bilevel_step_its_warm_start_cannot_solve_is_solved_again_not_a_fallback(seed, step):
+    """A step of a seeded 50-waypoint walk where, from the previous durations and (3.55) for the new leg, the SQP
+    fails (at a constrained start). Seed 0, step 6: solved again from the durations of the shifted fallback. Seed 6,
+    step 35: those fail too, and the step fell back before (the previous window shifted, with a rest-to-rest last
+    leg); now it is solved from the plan's own initial guess or, in some runs, where the SQP takes another path to
+    its failure, over one leg less. Either is a solved step, not a fallback that would stop the drone."""
+    prep = walk_plan(50, seed=seed)
+    retried, messages = [], []
     for u in plan_stream("bilevel", prep, H3):
         assert not u.fallback, u.message
-        if "solved from the shifted fallback's durations" in u.message:
+        if any(how in u.message for how in RESCUES):
             retried.append(u.step)
-        if u.step == 7:
+            messages.append(u.message)
+        if u.step == step + 1:
             break
-    assert retried == [6]
+    assert retried == [step], messages
+
+
+def test_a_bilevel_stream_reaches_a_sphere_on_the_corner_of_its_box_inside_the_ball():
+    """Step 25 of the 50-waypoint walk of seed 8 ends its first piece on a corner of the box that stands for sphere
+    waypoint 25 (the cube inscribed in the ball); the lower level's active set tolerates 1e-8 (1 + |h|) on each row,
+    which at 80 m from the origin put the end 0.2 µm outside the ball, and the stream ended there without a trajectory.
+    With its rows tightened by that tolerance every sphere waypoint is reached inside its ball."""
+    prep = walk_plan(50, seed=8)
+    worst = np.inf
+    for u in plan_stream("bilevel", prep, H3):
+        assert u.trajectory is not None, u.message
+        assert not u.fallback, u.message
+        worst = min(worst, u.margins.get("waypoint_sphere", np.inf))
+        if u.step == 26:
+            break
+    assert u.step == 26 and 0.0 <= worst < 0.05
 
 
 def _splice_starts(data: dict, settings):

@@ -31,6 +31,10 @@ from .basis import checkpoint_taus, derivative_row, gram
 from .options import BilevelOptions
 from .window import FIXED_POSITION, Window
 
+#: Relative primal tolerance of the active-set KKT re-solve: a row of G x ≤ h it leaves out may exceed its bound by
+#: this times 1 + |h| (metres for the corridor and sphere rows).
+ACTIVE_SET_TOL = 1e-8
+
 
 class LowerLevelError(RuntimeError):
     """The QP could not be solved for these durations (numerical failure; the QP itself is always feasible)."""
@@ -224,7 +228,12 @@ class LowerLevel:
                 rows.append(P[a]); h.append(w.waypoints[i, a] + half); kinds.append(("sphere", i, a))
                 rows.append(-P[a]); h.append(-w.waypoints[i, a] + half); kinds.append(("sphere", i, a))
         self.G = sp.csr_matrix(np.array(rows)) if rows else sp.csr_matrix((0, self.nx))
-        self.h = np.asarray(h, dtype=float)
+        h = np.asarray(h, dtype=float)
+        # The active set accepts a row exceeded by ACTIVE_SET_TOL (1 + |h|); tightened by twice that, every row holds
+        # for the true geometry. Without it a sphere's box, whose corners touch the ball, let an end point 0.2 µm
+        # outside it, 200 times what the verifier allows: step 25 of the 50-waypoint walk of seed 8 was rejected
+        # and the stream ended there (docs/benchmarks.md).
+        self.h = h - 2.0 * ACTIVE_SET_TOL * (1.0 + np.abs(h))
         self.ineq_kinds = kinds
 
     def _build_cost(self):
@@ -413,7 +422,7 @@ class LowerLevel:
         steps: while rows outside the set are violated, add the most violated row of each checkpoint; once
         primal feasible, drop the most negative multiplier of each checkpoint). None if that does not settle within ``rounds``."""
         active = np.unique(np.asarray(active, dtype=int))
-        tol_p = 1e-8 * (1.0 + np.abs(self.h))  # metres: far below the verifier's tolerance
+        tol_p = ACTIVE_SET_TOL * (1.0 + np.abs(self.h))  # metres: rounding of G x at these coordinates
         head = _KKTHead(Ps, Es)
         for _ in range(rounds):
             GA = _csr_rows(self.G, active)

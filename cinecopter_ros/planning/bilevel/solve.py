@@ -175,9 +175,7 @@ def shifted_fallback(prev: WindowResult, window: Window, limits, options: Bileve
     on this window's second-to-last waypoint) and a rest-to-rest piece for the new leg. Stretching the durations,
     the window fallback, cannot serve a constrained start, whose imposed derivatives it would change."""
     t0 = time.perf_counter()
-    end = Window(window.waypoints[-2:], ("stop", "stop"), window.radii[-2:], window.corridor_radii[-1:],
-                 window.speeds[-1:], window.legs[-1:])
-    r = solve_window(end, limits, options, factors)
+    r = _rest_to_rest_last_leg(window, limits, options, factors)
     notes = [f"fallback: previous window shifted and a rest-to-rest last leg ({reason})"]
     return WindowResult(np.concatenate([prev.dt[1:], r.dt]), np.concatenate([prev.coefficients[1:], r.coefficients]),
                         r.iterations, time.perf_counter() - t0, "shifted fallback", True, False,
@@ -185,27 +183,75 @@ def shifted_fallback(prev: WindowResult, window: Window, limits, options: Bileve
                         r.osqp_calls, notes)
 
 
-#: Wall-clock limit of each SQP of a step's second attempt, from its shifted fallback's durations: the attempts that
-#: succeeded took 0.07-0.65 s, those that failed 1.5-12.5 s without it (seeded walks of 20, 50 and 100 waypoints).
-RETRY_TIMEOUT_S = 1.0
+def _rest_to_rest_last_leg(window: Window, limits, options: BilevelOptions, factors=None) -> WindowResult:
+    end = Window(window.waypoints[-2:], ("stop", "stop"), window.radii[-2:], window.corridor_radii[-1:],
+                 window.speeds[-1:], window.legs[-1:])
+    return solve_window(end, limits, options, factors)
+
+
+def shortened_window(window: Window, limits, options: BilevelOptions, factors=None, dt0=None) -> WindowResult | None:
+    """The window solved over its first N − 1 legs, to rest on waypoint N − 1, then a rest-to-rest piece for its
+    last leg: a horizon step over N_w − 1 legs (§3.7.3) shaped as an N_w window, so the next step warm-starts from
+    it as from any other. ``dt0`` (N − 1,) the warm start, then the initial guess of the plan's settings. None when
+    N < 2 or those solves do not converge either (InfeasibleWindow propagates).
+    Why: an SQP that fails over N_w legs from a constrained start can converge over N_w − 1 from the same start, in
+    0.02-0.05 s (steps 40 and 41 of the 50-waypoint walk of seed 1, session 22: docs/benchmarks.md)."""
+    N = window.pieces
+    if N < 2:
+        return None
+    t0 = time.perf_counter()
+    short = Window(window.waypoints[:-1], tuple(window.types[:N - 1]) + ("stop",), window.radii[:-1],
+                   window.corridor_radii[:-1], window.speeds[:-1], tuple(window.legs[:-1]),
+                   window.start_derivatives, window.start_position)
+    r = solve_window(short, limits, options, factors, dt0)
+    if r.fallback and dt0 is not None:  # the plan's own initial guess (3.55) instead
+        r = solve_window(short, limits, options, factors)
+    if r.fallback:
+        return None
+    end = _rest_to_rest_last_leg(window, limits, options, factors)
+    notes = r.notes + [f"solved over {N - 1} legs to rest on waypoint {window.legs[-1]}, then a rest-to-rest last leg"]
+    return WindowResult(np.concatenate([r.dt, end.dt]), np.concatenate([r.coefficients, end.coefficients]),
+                        r.iterations + end.iterations, time.perf_counter() - t0, r.status, False, r.converged,
+                        r.initial_duration + end.initial_duration, max(r.max_violation, end.max_violation),
+                        r.lower_solves + end.lower_solves, r.osqp_calls + end.osqp_calls, notes)
+
+
+#: Wall-clock limit of each SQP of a failed step's retries, as a fraction of the step's own (1 s of the default 10 s):
+#: the retries from the shifted fallback's durations that succeeded took 0.07-0.65 s, those that failed 1.5-12.5 s
+#: without it (seeded walks of 20, 50 and 100 waypoints). A fraction, not a fixed second, so that a generous
+#: per-solve limit (the tests') keeps a loaded machine from changing which retry succeeds.
+RETRY_FRACTION = 0.1
 
 
 def _from_the_shift(prev: WindowResult, window: Window, limits, options: BilevelOptions, factors, reason: str):
     """The step solved again from the durations of its shifted fallback (durations at which a trajectory inside
     every bound exists: those pieces), when the SQP failed from the warm start (the previous durations and (3.55)
-    for the new piece, which a constrained start can make infeasible); the fallback itself if that fails too.
-    Fallback steps of seeded walks: 3 of 47 → 0 (50 waypoints, seed 0), 3 → 2 and 4 of 97 → 2 (50 and 100, seed 1)."""
+    for the new piece, which a constrained start can make infeasible); then from the plan's initial guess, then over
+    one leg less (``shortened_window``); the fallback itself (or a shorter stretched one) if those fail too.
+    Fallback steps of the seeded walks of 20, 50 and 100 waypoints: 3 of 47 → 0 (50 waypoints, seed 0), 3 → 2 and
+    4 of 97 → 2 (50 and 100, seed 1) from the shifted fallback's durations; none left in the 30 walks of seeds 0-9
+    with the initial guess (3 steps) and one leg less (once, on a loaded machine) after it."""
     shift = shifted_fallback(prev, window, limits, options, factors, reason)
-    try:
-        r = solve_window(window, limits, dataclasses.replace(options, timeout_s=min(options.timeout_s, RETRY_TIMEOUT_S)),
-                         factors, shift.dt)
-    except InfeasibleWindow:
-        return shift
-    if r.fallback:
-        return shift if shift.duration <= r.duration else r
-    r.notes.insert(0, f"solved from the shifted fallback's durations ({reason})")
-    return dataclasses.replace(r, iterations=r.iterations + shift.iterations,
-                               solve_time_s=r.solve_time_s + shift.solve_time_s)
+    retry = dataclasses.replace(options, timeout_s=RETRY_FRACTION * options.timeout_s)
+    attempts = (("solved from the shifted fallback's durations", lambda: solve_window(window, limits, retry, factors,
+                                                                                         shift.dt)),
+                ("solved from the plan's initial guess", lambda: solve_window(window, limits, retry, factors)),
+                (f"the {window.pieces}-leg window failed", lambda: shortened_window(window, limits, retry, factors,
+                                                                                   shift.dt[:-1])))
+    best = shift
+    for note, attempt in attempts:
+        try:
+            r = attempt()
+        except InfeasibleWindow:
+            continue
+        if r is None:
+            continue
+        if not r.fallback:
+            r.notes.insert(0, f"{note} ({reason})")
+            return dataclasses.replace(r, iterations=r.iterations + shift.iterations,
+                                       solve_time_s=r.solve_time_s + shift.solve_time_s)
+        best = r if r.duration < best.duration else best
+    return best
 
 
 def receding_steps(window: Window, limits, options: BilevelOptions, factors: dict | None = None,
@@ -247,8 +293,8 @@ def receding_steps(window: Window, limits, options: BilevelOptions, factors: dic
             r = _from_the_shift(prev, sub, limits, options, factors, f"step failed ({exc})")
         else:
             if r.fallback and prev is not None:
-                alt = _from_the_shift(prev, sub, limits, options, factors, "SQP fallback slower than the shift")
-                r = alt if alt.duration < r.duration else r
+                alt = _from_the_shift(prev, sub, limits, options, factors, "SQP ended on its fallback")
+                r = alt if not alt.fallback or alt.duration < r.duration else r
         last = s == N - Nw
         yield RecedingStep(s, r, Nw if last else 1, last)
         state = r.end_state(0, L)
