@@ -184,6 +184,7 @@ def shifted_fallback(prev: WindowResult, window: Window, limits, options: Bileve
 
 
 def _rest_to_rest_last_leg(window: Window, limits, options: BilevelOptions, factors=None) -> WindowResult:
+    """The window's last leg alone, from rest to rest (a fallback's or a shortened window's last piece)."""
     end = Window(window.waypoints[-2:], ("stop", "stop"), window.radii[-2:], window.corridor_radii[-1:],
                  window.speeds[-1:], window.legs[-1:])
     return solve_window(end, limits, options, factors)
