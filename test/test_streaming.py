@@ -227,12 +227,13 @@ def test_bilevel_horizon_on_a_random_walk_never_gives_up():
     assert set(out.dense_excess) == {"speed", "acceleration", "jerk", "corridor"}
 
 
-RESCUES = ("solved from the shifted fallback's durations", "solved from the plan's initial guess", "leg window failed")
+FROM_THE_SHIFT = ("solved from the shifted fallback's durations",)
+BEYOND_THE_SHIFT = ("solved from the plan's initial guess", "leg window failed")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed, step", [(0, 6), (6, 35)])
-def test_a_bilevel_step_its_warm_start_cannot_solve_is_solved_again_not_a_fallback(seed, step):
+@pytest.mark.parametrize("seed, step, rescues", [(0, 6, FROM_THE_SHIFT), (6, 35, BEYOND_THE_SHIFT)])
+def test_a_bilevel_step_its_warm_start_cannot_solve_is_solved_again_not_a_fallback(seed, step, rescues):
     """A step of a seeded 50-waypoint walk where, from the previous durations and (3.55) for the new leg, the SQP
     fails (at a constrained start). Seed 0, step 6: solved again from the durations of the shifted fallback. Seed 6,
     step 35: those fail too, and the step fell back before (the previous window shifted, with a rest-to-rest last
@@ -242,7 +243,8 @@ def test_a_bilevel_step_its_warm_start_cannot_solve_is_solved_again_not_a_fallba
     retried, messages = [], []
     for u in plan_stream("bilevel", prep, H3):
         assert not u.fallback, u.message
-        if any(how in u.message for how in RESCUES):
+        if any(how in u.message for how in FROM_THE_SHIFT + BEYOND_THE_SHIFT):
+            assert any(how in u.message for how in rescues), u.message
             retried.append(u.step)
             messages.append(u.message)
         if u.step == step + 1:
