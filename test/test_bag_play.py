@@ -6,9 +6,11 @@ from __future__ import annotations
 import json
 import os
 import random
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -47,6 +49,10 @@ SUBSCRIBER = textwrap.dedent("""
         subs.append(node.create_subscription(Clock, "/clock", lambda m: clock.append(
             (time.monotonic(), m.clock.sec * 1_000_000_000 + m.clock.nanosec)), QoSProfile(depth=1000)))
     print("READY", flush=True)
+    if spec.get("announce_first"):
+        while not any(got.values()):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        print("FIRST", flush=True)
     end = time.monotonic() + spec.get("timeout", 20.0)
     want = {t["name"]: t.get("expect", 0) for t in spec["topics"]}
     while time.monotonic() < end:
@@ -155,6 +161,48 @@ def test_replay_of_the_bags_own_clock_without_clock_option(bag, env):
     values = [v for _w, v in res["clock"]]
     assert values and all(T0 <= v <= T0 + 99 * 20_000_000 for v in values)
     assert values == sorted(values)
+
+
+def test_a_subscriber_frozen_through_the_end_of_the_replay_still_receives_every_message(tmp_path, env):
+    """The player ends only once its reliable subscribers have acknowledged what it published (or after
+    wait_for_all_acked s): a reader that falls behind, here one stopped by SIGSTOP until after the last message,
+    gets the tail of the replay instead of losing it when the player's process goes away."""
+    from sensor_msgs.msg import PointCloud2
+    path = tmp_path / "clouds.mcap"
+    w = BagWriter(path)
+    c = w.add_topic("/test/cloud", "sensor_msgs/msg/PointCloud2", offered_qos_profiles=[qos.profile()])
+    cloud = serialize_message(PointCloud2(data=bytes(20_000), width=5000, height=1, point_step=4, row_step=20_000))
+    for i in range(400):
+        w.write(c, cloud, T0 + i * 5_000_000)
+    w.close()
+    spec = {"topics": [{"name": "/test/cloud", "type": "sensor_msgs/msg/PointCloud2", "expect": 400}],
+            "announce_first": True, "timeout": 30.0}
+    sub = subprocess.Popen([PY, "-c", SUBSCRIBER, json.dumps(spec)], env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    assert sub.stdout.readline().startswith("READY"), sub.stderr.read()
+    log = tmp_path / "player.log"
+    with open(log, "w") as out:
+        player = subprocess.Popen([PY, "-m", "cinecopter_ros.nodes.player_node", "--ros-args", "-p", f"bag:={path}",
+                                   "-p", "wait_for_subscribers:=10.0", "-p", "delay:=0.5"],
+                                  env=env, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT)
+        try:
+            assert sub.stdout.readline().startswith("FIRST"), sub.stderr.read()
+            os.kill(sub.pid, signal.SIGSTOP)
+            deadline = time.monotonic() + 30.0
+            while "published 400 messages" not in log.read_text() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert "published 400 messages" in log.read_text(), log.read_text()
+            time.sleep(2.0)  # longer than the 0.5 s a player used to linger: it is still waiting for the reader
+            waiting = player.poll() is None
+            os.kill(sub.pid, signal.SIGCONT)
+            assert player.wait(30) == 0, log.read_text()
+        finally:
+            os.kill(sub.pid, signal.SIGCONT)
+            player.kill()
+    out, err = sub.communicate(timeout=60)
+    result = json.loads(next(ln for ln in out.splitlines() if ln.startswith("RESULT "))[len("RESULT "):])
+    assert result["counts"] == {"/test/cloud": 400}, log.read_text()
+    assert waiting
 
 
 def test_unknown_types_are_skipped_by_name_and_an_all_unknown_bag_fails(tmp_path, env):

@@ -71,6 +71,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         "clock": float(args.clock or 0.0),
         "delay": float(args.delay),
         "wait_for_subscribers": float(args.wait_for_subscribers),
+        "wait_for_all_acked": float(args.wait_for_all_acked),
     }
     if args.topics:
         params["topics"] = list(args.topics)
@@ -153,6 +154,9 @@ def add_bag_parser(subparsers) -> None:
     p.add_argument("-d", "--delay", type=_non_negative, default=0.0, help="seconds before playing")
     p.add_argument("--wait-for-subscribers", type=_non_negative, default=0.0, metavar="S",
                    help="wait up to S seconds until every topic has a subscriber")
+    p.add_argument("--wait-for-all-acked", type=_non_negative, default=10.0, metavar="S",
+                   help="after the last message, wait up to S seconds until every reliable subscriber has "
+                        "acknowledged all of it (default 10; 0: exit at once)")
     p.set_defaults(func=cmd_play)
 
     p = subparsers.add_parser("recover", help="rebuild a complete bag from a truncated one")

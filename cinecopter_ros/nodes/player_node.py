@@ -8,7 +8,8 @@ bag's own ``/clock`` is then not replayed, so the graph has one time source.
 
 Parameters: bag (string, required), rate (default 1.0), start_offset (s), loop (bool), topics (string[]),
 clock (Hz, 0 = off), delay (s before the first message), wait_for_subscribers (s: wait up to this long
-until every publisher has a subscriber; 0 = don't wait).
+until every publisher has a subscriber; 0 = don't wait), wait_for_all_acked (s: after the last message, wait up
+to this long until every reliable subscriber has acknowledged all of it; 0 = don't wait; default 10).
 Exit codes: 0 ok, 1 invalid bag (or nothing playable), 2 bad parameters.
 """
 
@@ -18,6 +19,7 @@ import sys
 import threading
 import time
 
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -42,6 +44,7 @@ _PARAMS = {
     "clock": (Parameter.Type.DOUBLE, 0.0),
     "delay": (Parameter.Type.DOUBLE, 0.0),
     "wait_for_subscribers": (Parameter.Type.DOUBLE, 0.0),
+    "wait_for_all_acked": (Parameter.Type.DOUBLE, 10.0),
 }
 
 
@@ -63,6 +66,9 @@ class PlayerNode(Node):
                                    clock_hz=float(p["clock"]), delay=float(p["delay"]))
         self.options.validate()
         self.wait_for_subscribers = float(p["wait_for_subscribers"])
+        self.wait_for_all_acked = float(p["wait_for_all_acked"])
+        if not self.wait_for_all_acked >= 0.0:
+            raise ValueError(f"wait_for_all_acked: {self.wait_for_all_acked!r} s (expected >= 0)")
         self.bag = PlaybackBag(p["bag"], self.options.topics)
         log = self.get_logger()
         self.publishers_by_topic = {}
@@ -103,6 +109,23 @@ class PlayerNode(Node):
             stop.wait(0.05)
         return False
 
+    def wait_until_acknowledged(self, stop: threading.Event) -> list[str]:
+        """Wait up to ``wait_for_all_acked`` s until every reliable subscriber has acknowledged every message
+        (what rosbag2's --wait-for-all-acked does): a reader that lags behind the replay would otherwise lose the
+        samples still in this process's writer history when it exits. -> the topics still unacknowledged."""
+        end = time.monotonic() + self.wait_for_all_acked
+        publishers = dict(self.publishers_by_topic)
+        if self.clock_pub is not None:
+            publishers[CLOCK_TOPIC] = self.clock_pub
+        pending = list(publishers)
+        while pending and not stop.is_set():
+            left = end - time.monotonic()
+            pending = [t for t in pending if not publishers[t].wait_for_all_acked(Duration(seconds=0))]
+            if not pending or left <= 0:
+                break
+            stop.wait(min(0.05, left))
+        return pending
+
 
 def run(params: dict | None = None, args: list[str] | None = None) -> int:
     """Play the bag once (or in a loop until SIGINT/SIGTERM); ``params`` override ROS parameters."""
@@ -134,8 +157,10 @@ def run(params: dict | None = None, args: list[str] | None = None) -> int:
         total = sum(report.published.values())
         log.info(f"published {total} messages on {len(report.published)} topics in {report.passes} pass(es)"
                  f"{' (stopped)' if report.stopped else ''}; max lateness {report.max_lateness_s * 1e3:.2f} ms")
-        # let reliable writers deliver their last samples before the process goes away
-        stop.wait(0.5)
+        pending = node.wait_until_acknowledged(stop)
+        if pending:
+            log.warning(f"not every subscriber acknowledged the replay within wait_for_all_acked = "
+                        f"{node.wait_for_all_acked:g} s; it may miss the last messages of: {', '.join(pending)}")
         return 0
 
 
