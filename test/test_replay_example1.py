@@ -98,9 +98,11 @@ def test_replay_republishes_the_same_topics_counts_and_bytes(info, recorded, ros
     deadline = time.monotonic() + 15.0 + info.duration_s / RATE + 25.0
     while time.monotonic() < deadline:
         ros_client.spin_for(0.2)
-        if not player.alive() or all(len(received[n]) >= topics[n].count and len(replayed(n)) >= topics[n].count
-                                     for n in topics):
+        if all(len(received[n]) >= topics[n].count and len(replayed(n)) >= topics[n].count for n in topics):
             break
+        if not player.alive():
+            # what the player's subscribers acknowledged is in this reader's history: take it all
+            deadline = min(deadline, time.monotonic() + 5.0)
     ros_client.spin_for(0.5)
     assert player.proc.wait(30) == 0, player.output()[-3000:]
     counts = {n: len(replayed(n)) for n in topics}
