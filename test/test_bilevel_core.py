@@ -172,3 +172,25 @@ def test_bad_durations_raise_a_lower_level_error():
     for dt in ([0.0], [np.nan], [1.0, 2.0]):
         with pytest.raises(LowerLevelError, match="durations"):
             ll.solve(np.array(dt))
+
+
+def test_the_dual_active_set_proposal_gives_osqps_solution_and_proves_infeasibility_at_once():
+    """The lower level's active set comes from DAQP before OSQP: the certified solution is the same (the QP's
+    unique optimum), found without an OSQP call from a cold start; a QP infeasible at its durations (a constrained
+    start crossing a 0.3 m corridor at 8 m/s) is refused by both with a LowerLevelError."""
+    w = window(B1, ["stop", "lock", "sphere", "stop"], radii=[0, 0, 2, 0], corridors=[0.3, 0.3, 0.3])
+    rng = np.random.default_rng(5)
+    for dt in [np.array([8.0, 5.0, 12.0])] + [rng.uniform(3.0, 15.0, 3) for _ in range(5)]:
+        auto = LowerLevel(w, BilevelOptions()).solve(dt)
+        ref = LowerLevel(w, BilevelOptions(lower_solver="osqp")).solve(dt)
+        assert auto.osqp_calls == 0 and ref.osqp_calls >= 1
+        np.testing.assert_array_equal(np.sort(auto.active), np.sort(ref.active))
+        assert np.abs(auto.x - ref.x).max() <= 1e-8 * max(1.0, np.abs(ref.x).max())
+    opts = BilevelOptions()
+    start = np.zeros((opts.continuity, 3))
+    start[0] = [0.0, 8.0, 0.0]  # across the first leg, which runs along x
+    fast = Window(B1[:3], ("constrained", "lock", "stop"), np.zeros(3), np.full(2, 0.3), np.ones(2), (1, 2), start,
+                  B1[0])
+    for lower_solver, says in (("auto", "DAQP: the QP is infeasible"), ("osqp", "OSQP: primal infeasible")):
+        with pytest.raises(LowerLevelError, match=says):
+            LowerLevel(fast, BilevelOptions(lower_solver=lower_solver)).solve(np.array([0.5, 3.0]))

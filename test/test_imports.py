@@ -117,7 +117,7 @@ def test_no_import_cycles():
     assert unexpected == [], f"import cycles: {unexpected}"
 
 
-HEAVY = ("scipy", "casadi", "rclpy", "osqp", "matplotlib", "rerun", "mcap")
+HEAVY = ("scipy", "casadi", "rclpy", "osqp", "daqp", "matplotlib", "rerun", "mcap")
 
 
 @pytest.mark.parametrize("argv", [["plan", "validate", "config/plans/example1.yaml", "--json"],

@@ -12,16 +12,17 @@ vector (ϱ − w_{i−1}) × u_i in a box centred on O; zero rows, along u_i, ar
 imposed (a stop/lock end) carry no corridor row: there it is implied, and its longitudinal row would be active and
 linearly dependent on the equality.
 
-Solution: OSQP identifies the active inequalities; the QP's KKT system restricted to the equalities and that active
-set is then solved exactly (scipy sparse LU) and certified (primal feasible, multipliers ≥ 0). In ``auto`` mode the
-previous active set is tried first and OSQP is called only when the certificate fails, which on most SQP
-iterations saves the OSQP solve. The same factorised KKT matrix gives dx*/dΔt (implicit function theorem on the
+Solution: a QP solver identifies the active inequalities; the QP's KKT system restricted to the equalities and that
+active set is then solved exactly (scipy sparse LU) and certified (primal feasible, multipliers ≥ 0). In ``auto``
+mode the previous active set is tried first, then DAQP's (a dual active-set method on the dense QP, which also
+proves a QP infeasible), then OSQP's, coarse and then accurate; ``osqp`` mode asks OSQP only. The same factorised KKT matrix gives dx*/dΔt (implicit function theorem on the
 optimality conditions with the active set fixed) and, for the contouring variant, dJ*/dΔt by the envelope theorem.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -34,6 +35,10 @@ from .window import FIXED_POSITION, Window
 #: Relative primal tolerance of the active-set KKT re-solve: a row of G x ≤ h it leaves out may exceed its bound by
 #: this times 1 + |h| (metres for the corridor and sphere rows).
 ACTIVE_SET_TOL = 1e-8
+
+#: DAQP's exit flags, its infinite bound and its sense of an equality row, active and immutable
+#: (daqp/include/constants.h).
+DAQP_SOLVED, DAQP_INFEASIBLE, DAQP_INF, DAQP_EQUALITY = 1, -1, 1e30, 1 | 4
 
 
 class LowerLevelError(RuntimeError):
@@ -132,6 +137,7 @@ class LowerLevel:
         self._build_cost()
         self._active = np.zeros(0, dtype=int)
         self._warm = None  # (x, y) of the last solution: OSQP's start when the active set changes
+        self._dense = None  # DAQP's constant part: (G dense, row senses, lower bounds of G's rows)
         self._piece_index = {}
 
     # ------------------------------------------------------------------ assembly
@@ -377,6 +383,11 @@ class LowerLevel:
             sol = self._active_set(Ps, qs, Es, es, self._active, rounds=10)
             if sol is not None:
                 return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
+            active = self._daqp(Ps, qs, Es, es)
+            if active is not None:
+                sol = self._active_set(Ps, qs, Es, es, active)
+                if sol is not None:
+                    return self._finish(sol, dt, P, q, u, s, sigma, calls, notes)
         # OSQP proposes the active set, coarse first, then at high accuracy if the first could not be certified.
         for eps, iters in ((self.o.osqp_eps, 4000), (1e-8, 40000)):
             active = self._osqp(Ps, qs, Es, es, eps, iters)
@@ -395,6 +406,27 @@ class LowerLevel:
         self._warm = (x, y)
         cost = float(0.5 * x @ (P @ x) + q @ x + u)
         return LowerSolution(x, dt.copy(), lam, mu, active, cost, calls, notes, lu, (s, sigma))
+
+    def _daqp(self, Ps, qs, Es, es):
+        """The active set by DAQP (a dual active-set method on the dense QP), or None when it ends otherwise than
+        solved; raises LowerLevelError when it proves the QP infeasible at these durations.
+
+        Why before OSQP: these QPs are small (72 coefficients, about 40 equalities and 200 rows for a 3-leg window)
+        and their active sets a few rows, where a dual active-set method takes a few pivots. On two 20-waypoint walks
+        and a 50-waypoint one, DAQP took 0.4 ms a call where OSQP took 20 ms (4.5 s in all), and OSQP took
+        15 000-23 000 iterations to call an infeasible QP infeasible, DAQP about 150 pivots."""
+        m = Es.shape[0]
+        if self._dense is None:
+            sense = np.concatenate([np.full(m, DAQP_EQUALITY), np.zeros(self.G.shape[0])]).astype(np.int32)
+            self._dense = (self.G.toarray(), sense, np.full(self.G.shape[0], -DAQP_INF))
+        G, sense, no_lower = self._dense
+        x, _f, flag, info = daqp.solve(Ps.toarray(), qs, np.vstack([Es.toarray(), G]), np.concatenate([es, self.h]),
+                                       np.concatenate([es, no_lower]), sense)
+        if flag == DAQP_INFEASIBLE:
+            raise LowerLevelError("DAQP: the QP is infeasible at these durations")
+        if flag != DAQP_SOLVED or not np.all(np.isfinite(x)):
+            return None
+        return np.flatnonzero(np.asarray(info["lam"])[m:] != 0.0)
 
     def _osqp(self, Ps, qs, Es, es, eps: float, iters: int) -> np.ndarray:
         A = sp.vstack([Es, self.G]).tocsc()
