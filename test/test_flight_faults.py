@@ -131,6 +131,10 @@ def test_executor_dies_mid_mission_hover_failsafe(flight, ros_client):
     v = np.array([[o.twist.twist.linear.x, o.twist.twist.linear.y, o.twist.twist.linear.z] for o in odom[-10:]])
     assert np.linalg.norm(v, axis=1).max() < 0.05  # braked to a hover
     assert flight["simulator"].alive()
+    # and its log says when and why, with the last setpoint it took
+    log = flight["simulator"].output()
+    assert "hover failsafe at t = " in log and "hover_failsafe:stale_setpoint (last setpoint taken: t = " in log, \
+        log[-2000:]
 
 
 def test_a_mission_the_autopilot_stops_following_is_abandoned_where_the_drone_hovers(flight, ros_client):

@@ -99,6 +99,12 @@ class Graph:
         for proc in self.procs.values():
             proc.stop()
 
+    def warnings(self, last: int = 12) -> str:
+        """The nodes' last warnings and errors: what a failed flight's message shows of the graph (CI keeps no logs)."""
+        lines = [f"{name}: {line}" for name, proc in self.procs.items() for line in proc.output().splitlines()
+                 if line.startswith(("[WARN]", "[ERROR]")) or "failsafe" in line]
+        return "\n".join(lines[-last:])
+
 
 @pytest.fixture(scope="module")
 def graph(ros_domain, tmp_path_factory):
@@ -241,7 +247,7 @@ def test_streaming_flight_of_a_long_random_walk(graph, client):
     assert not first.complete and len(updates) > 1 and updates[-1].complete
     committed = [m.committed for m in updates]
     assert committed == sorted(committed)
-    assert result.result.success, result.result.message
+    assert result.result.success, (result.result.message, graph.warnings())
     assert result.result.plan_id == plan_id and result.result.provisional_tails == 0
     a = arrays(mission.setpoints())
     assert np.all(np.diff(a["t"]) >= 0), f"setpoints out of order at t = {a['t'][np.argmin(np.diff(a['t']))]:.3f} s"
@@ -305,7 +311,7 @@ def test_live_amendments_refused_on_the_flown_part_and_spliced_on_the_future(gra
     new_id = reply.plan_id
     result = mission.result()
     planner_said = "; ".join(m.message for m in client.statuses if m.plan_id == new_id and m.state != "planning")
-    assert result.result.success, (result.result.message, planner_said)
+    assert result.result.success, (result.result.message, planner_said, graph.warnings())
     assert result.result.plan_id == new_id, (result.result.message, planner_said)
     flown_ids = [f.plan_id for f in mission.feedback]
     switches = [(a, b) for a, b in zip(flown_ids, flown_ids[1:]) if a != b]

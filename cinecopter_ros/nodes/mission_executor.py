@@ -259,7 +259,7 @@ class MissionExecutorNode(Node):
             reason = mission.amend(inputs, self.now())
         if reason:
             self.get_logger().warning(f"mission {mission.plan_id}: {reason}")
-        elif update.splice_from:
+        elif update.splice_from and update.plan_id != mission.plan_id:  # not the spliced plan's own streaming
             self.get_logger().info(f"mission {mission.plan_id}: plan {update.plan_id} takes over at "
                                    f"t = {update.splice_time:.2f} s")
 

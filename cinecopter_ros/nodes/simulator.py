@@ -37,6 +37,7 @@ from cinecopter_ros.ros.stamps import stamp_seconds, time_msg
 from cinecopter_ros.ros.qos import LATCHED, STREAM
 from cinecopter_ros.ros.runner import run_node
 from cinecopter_ros.sim.controller import FlatSetpoint as CoreSetpoint
+from cinecopter_ros.sim.failsafe import HOVER_NONE
 from cinecopter_ros.sim.lockstep import Lockstep
 from cinecopter_ros.sim.pacing import Pacing
 from cinecopter_ros.sim.mismatch import Mismatch
@@ -219,6 +220,7 @@ class SimulatorNode(Node):
                 else:
                     try:
                         out = self.sim.step(self.period)
+                        self._log_failsafe(getattr(self, "last", None), out, now)
                         self.last = out
                         for key in self.worst:
                             self.worst[key] = max(self.worst[key], float(getattr(out.control, key)))
@@ -227,6 +229,19 @@ class SimulatorNode(Node):
                         self.get_logger().error(self.error + " (physics frozen)")
             step += 1
             self.publish_outputs(self.sim.time, step)
+
+    def _log_failsafe(self, before, out, now: float) -> None:
+        """A line when the hover failsafe engages or lets go: the log says when the drone stopped flying its
+        references and why, where /diagnostics says it only to whoever listened at the time."""
+        engaged = bool(out.failsafe) and out.status != HOVER_NONE  # waiting for a first setpoint is no failsafe
+        was = before is not None and bool(before.failsafe) and before.status != HOVER_NONE
+        if engaged and not was:
+            good = self.sim.autopilot.guard.last_good_stamp
+            self.get_logger().warning(
+                f"hover failsafe at t = {now:.2f} s: {out.status} (last setpoint taken: "
+                f"{'none' if good is None else f't = {good:.2f} s'}; last refused: {self.last_rejection or 'none'})")
+        elif was and not out.failsafe:
+            self.get_logger().info(f"hover failsafe released at t = {now:.2f} s: {out.status}")
 
     def publish_clock(self, now: float) -> None:
         self.clock_pub.publish(Clock(clock=time_msg(now)))
