@@ -15,8 +15,9 @@ linearly dependent on the equality.
 Solution: a QP solver identifies the active inequalities; the QP's KKT system restricted to the equalities and that
 active set is then solved exactly (scipy sparse LU) and certified (primal feasible, multipliers ≥ 0). In ``auto``
 mode the previous active set is tried first, then DAQP's (a dual active-set method on the dense QP, which also
-proves a QP infeasible), then OSQP's, coarse and then accurate; ``osqp`` mode asks OSQP only. The same factorised KKT matrix gives dx*/dΔt (implicit function theorem on the
-optimality conditions with the active set fixed) and, for the contouring variant, dJ*/dΔt by the envelope theorem.
+proves a QP infeasible), then OSQP's, coarse and then accurate; ``osqp`` mode asks OSQP only. The same factorised
+KKT matrix gives dx*/dΔt (implicit function theorem on the optimality conditions with the active set fixed) and,
+for the contouring variant, dJ*/dΔt by the envelope theorem.
 """
 from __future__ import annotations
 
@@ -42,7 +43,8 @@ DAQP_SOLVED, DAQP_INFEASIBLE, DAQP_INF, DAQP_EQUALITY = 1, -1, 1e30, 1 | 4
 
 
 class LowerLevelError(RuntimeError):
-    """The QP could not be solved for these durations (numerical failure; the QP itself is always feasible)."""
+    """The QP could not be solved for these durations: infeasible at them (the upper level's line search probes
+    durations too short for the corridors), or a numerical failure."""
 
 
 @dataclass

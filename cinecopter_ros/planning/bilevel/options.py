@@ -75,7 +75,7 @@ class BilevelOptions:
     tol_feasibility: float = 1e-7  # on the normalised checkpoint constraints
     tol_step: float = 1e-6  # relative Δt step
     osqp_eps: float = 1e-5  # OSQP only proposes the active set; the KKT re-solve makes the solution exact
-    lower_solver: str = "auto"  # auto: active-set KKT re-solve, DAQP then OSQP when the active set changes; osqp: always
+    lower_solver: str = "auto"  # auto: KKT re-solve, DAQP then OSQP when the active set changes; osqp: always OSQP
     dense_safe: bool = False
     dense_safe_rounds: int = 6
     dense_samples: int = 400  # per piece, for the shared verifier's grid
