@@ -112,7 +112,10 @@ class PlayerNode(Node):
     def wait_until_acknowledged(self, stop: threading.Event) -> list[str]:
         """Wait up to ``wait_for_all_acked`` s until every reliable subscriber has acknowledged every message
         (what rosbag2's --wait-for-all-acked does): a reader that lags behind the replay would otherwise lose the
-        samples still in this process's writer history when it exits. -> the topics still unacknowledged."""
+        samples still in this process's writer history when it exits. -> the topics still unacknowledged (none
+        when told not to wait: 0 s is a choice, not a timeout to warn about)."""
+        if self.wait_for_all_acked <= 0.0:
+            return []
         end = time.monotonic() + self.wait_for_all_acked
         publishers = dict(self.publishers_by_topic)
         if self.clock_pub is not None:
